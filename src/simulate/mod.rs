@@ -70,7 +70,7 @@ pub fn run_trace_with_report(
 ) -> (Trace, Option<Report>) {
     let mut strategy = Strategy::new(strategy, vehicle, cycle);
     let report = strategy.report();
-    let mut trace = Trace::with_capacity(cycle.n_steps());
+    let mut records = Vec::with_capacity(cycle.n_steps());
     let mut soc = vehicle.battery.as_ref().map_or(f64::NAN, |b| b.soc_initial);
     let mut fuel_cum_g = 0.0;
     let mut engine = engine_state::EngineState::start(vehicle);
@@ -80,7 +80,7 @@ pub fn run_trace_with_report(
         let mut record = powertrain::evaluate(vehicle, &d, soc, &decision, &mut fuel_cum_g);
         engine.apply(vehicle, &d, &mut record, &mut fuel_cum_g);
         soc = record.soc;
-        trace.push(&record);
+        records.push(record);
     }
-    (trace, report)
+    (Trace::from_records(&records), report)
 }

@@ -177,6 +177,14 @@ macro_rules! trace_columns {
                 $( self.$name.push(r.$name); )*
             }
 
+            /// The columns of a run's records. Collecting each column in one
+            /// pass over the records costs less than pushing every record
+            /// onto every column (one capacity check per column and step),
+            /// which is what the time loop did.
+            pub fn from_records(records: &[StepRecord]) -> Self {
+                Trace { $( $name: records.iter().map(|r| r.$name).collect(), )* }
+            }
+
             pub fn record(&self, i: usize) -> StepRecord {
                 StepRecord { $( $name: self.$name[i], )* }
             }
