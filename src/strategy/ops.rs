@@ -258,6 +258,82 @@ pub fn overrun(
     Some(op.decision_with(v, t_drag, t_m, true))
 }
 
+/// The machine in machine gear `em_gear` (0 = none) at one step's wheel
+/// speed, as far as it does not depend on the engine's gear: on its own path
+/// (P2.5, P4) its speed, ratio, efficiency and torque limits; sharing the
+/// engine's path (P2, P0) its factor and efficiency (its speed follows the
+/// engine's, so [`GearOp`] finds the rest).
+#[derive(Debug, Clone, Copy)]
+pub struct MachineGear {
+    pub em_gear: u8,
+    shared: Option<(f64, f64)>,
+    side: MachineSide,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum MachineSide {
+    None,
+    Own(OwnPath),
+    Shared,
+}
+
+/// The machine's speed, path and torque limits, and its wheel-side torque
+/// range on its own path.
+#[derive(Debug, Clone, Copy)]
+struct OwnPath {
+    speed_rpm: f64,
+    ratio: f64,
+    eff: f64,
+    t_min: f64,
+    t_max: f64,
+    wm_min: f64,
+    wm_max: f64,
+}
+
+impl OwnPath {
+    const NONE: OwnPath = OwnPath {
+        speed_rpm: 0.0,
+        ratio: 1.0,
+        eff: 1.0,
+        t_min: 0.0,
+        t_max: 0.0,
+        wm_min: 0.0,
+        wm_max: 0.0,
+    };
+}
+
+impl MachineGear {
+    pub fn new(v: &Vehicle, m: &Machine, em_gear: u8, wheel_speed_radps: f64) -> MachineGear {
+        let shared = match v.layout.shared_factor() {
+            Some(k) if em_gear != 0 => Some((k, v.layout.shared_efficiency())),
+            _ => None,
+        };
+        let side = if em_gear == 0 {
+            MachineSide::None
+        } else if shared.is_some() {
+            MachineSide::Shared
+        } else {
+            let (ratio, eff) = v.layout.em_path(&v.gearbox, em_gear).expect("an own path");
+            let speed_rpm = radps_to_rpm(ratio * wheel_speed_radps);
+            let (t_min, t_max) = m.torque_limits_nm(speed_rpm);
+            MachineSide::Own(OwnPath {
+                speed_rpm,
+                ratio,
+                eff,
+                t_min,
+                t_max,
+                wm_min: wheel_torque_from_source(t_min, ratio, eff),
+                wm_max: wheel_torque_from_source(t_max, ratio, eff),
+            })
+        };
+        MachineGear {
+            em_gear,
+            shared,
+            side,
+        }
+    }
+}
+
 /// Engine gear `gear` with the machine in `em_gear` (0 = none) for one step's
 /// demand: the engine's speed (a slipping launch clutch in 1st below its
 /// minimum speed: the engine at idle, or at its minimum speed when the gear's
@@ -321,8 +397,27 @@ impl GearOp {
     /// minimum speed in a gear other than 1st), or the machine, sharing its
     /// path, would over-speed with it.
     pub fn new(v: &Vehicle, m: &Machine, d: &Demand, gear: u8, em_gear: u8) -> Option<GearOp> {
+        GearOp::with_machine(
+            v,
+            m,
+            d,
+            gear,
+            &MachineGear::new(v, m, em_gear, d.wheel_speed_radps),
+        )
+    }
+
+    /// [`GearOp::new`] with the machine's side of the step already found
+    /// (the thesis strategy evaluates every engine gear with one machine gear).
+    pub fn with_machine(
+        v: &Vehicle,
+        m: &Machine,
+        d: &Demand,
+        gear: u8,
+        mg: &MachineGear,
+    ) -> Option<GearOp> {
         let gb = &v.gearbox;
         let e = &v.engine;
+        let em_gear = mg.em_gear;
         let n_in = gb.engine_speed_rpm(gear, d.wheel_speed_radps);
         if n_in > e.speed_max_rpm {
             return None;
@@ -354,35 +449,33 @@ impl GearOp {
         let t_max = e.torque_max_nm(n_e);
         let t_acc = accessory_torque_nm(v.aux_mechanical_kw, n_e);
         let (t_opt, bsfc_opt) = e.optimal_torque_within(n_e, t_max);
-        let (shared_k, shared_eff) = match v.layout.shared_factor() {
-            Some(k) if em_gear != 0 => (k, v.layout.shared_efficiency()),
-            _ => (0.0, 1.0),
-        };
-        let (em_speed_rpm, ratio_m, eff_m) = if em_gear == 0 {
-            (0.0, 1.0, 1.0)
-        } else if shared_k > 0.0 {
-            let n_m = shared_k * n_e;
-            if n_m > m.speed_max_rpm {
-                return None;
+        let (shared_k, shared_eff) = mg.shared.unwrap_or((0.0, 1.0));
+        let own = match mg.side {
+            MachineSide::None => OwnPath::NONE,
+            MachineSide::Own(own) => own,
+            MachineSide::Shared => {
+                let n_m = shared_k * n_e;
+                if n_m > m.speed_max_rpm {
+                    return None;
+                }
+                let (t_min, t_max) = m.torque_limits_nm(n_m);
+                OwnPath {
+                    speed_rpm: n_m,
+                    t_min,
+                    t_max,
+                    ..OwnPath::NONE
+                }
             }
-            (n_m, 1.0, 1.0)
-        } else {
-            let (ratio, eff) = v.layout.em_path(gb, em_gear).expect("an own path");
-            (radps_to_rpm(ratio * d.wheel_speed_radps), ratio, eff)
         };
-        let (em_t_min, em_t_max) = if em_gear != 0 {
-            m.torque_limits_nm(em_speed_rpm)
-        } else {
-            (0.0, 0.0)
-        };
-        let (wm_min, wm_max) = if em_gear != 0 && shared_k == 0.0 {
-            (
-                wheel_torque_from_source(em_t_min, ratio_m, eff_m),
-                wheel_torque_from_source(em_t_max, ratio_m, eff_m),
-            )
-        } else {
-            (0.0, 0.0)
-        };
+        let OwnPath {
+            speed_rpm: em_speed_rpm,
+            ratio: ratio_m,
+            eff: eff_m,
+            t_min: em_t_min,
+            t_max: em_t_max,
+            wm_min,
+            wm_max,
+        } = own;
         let mut op = GearOp {
             gear,
             em_gear,

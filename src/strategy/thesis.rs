@@ -30,7 +30,9 @@
 
 use crate::components::Machine;
 use crate::gearbox::{shaft_of, Shaft};
-use crate::strategy::ops::{em_power_window, ev_in_gear, machine_fits, priority, regen, GearOp};
+use crate::strategy::ops::{
+    em_power_window, ev_in_gear, machine_fits, priority, regen, GearOp, MachineGear,
+};
 use crate::strategy::{Decision, Demand};
 use crate::strategy_config::ThesisParams;
 use crate::units::KMH_PER_MPS;
@@ -157,6 +159,7 @@ impl ThesisStrategy {
         let em_gear = priority(band_gear, even)
             .find(|&g| machine_fits(v, m, g, d.wheel_speed_radps))
             .unwrap_or(0);
+        let mg = MachineGear::new(v, m, em_gear, d.wheel_speed_radps);
         let speed_kmh = d.speed_mps * KMH_PER_MPS;
         let mut buffer = [None::<Candidate>; 16];
         let mut n_candidates = 0;
@@ -168,7 +171,7 @@ impl ThesisStrategy {
             if shaft_of(g) == Shaft::Even && g != em_gear {
                 continue;
             }
-            match evaluate_gear(v, m, window, d, g, em_gear) {
+            match evaluate_gear(v, m, window, d, g, &mg) {
                 GearOption::Impossible => {}
                 GearOption::Feasible(c) => {
                     buffer[n_candidates] = Some(c);
@@ -240,9 +243,9 @@ fn evaluate_gear(
     window: (f64, f64),
     d: &Demand,
     g: u8,
-    em_gear: u8,
+    mg: &MachineGear,
 ) -> GearOption {
-    let Some(op) = GearOp::new(v, m, d, g, em_gear) else {
+    let Some(op) = GearOp::with_machine(v, m, d, g, mg) else {
         return GearOption::Impossible;
     };
     match op.torque_near(m, op.t_opt, window) {
@@ -307,7 +310,14 @@ mod tests {
                         && d.speed_mps * KMH_PER_MPS < p.seventh_gear_min_speed_kmh)
                         || (prev_gear % 2 == 0 && prev_gear != em_gear);
                     let feasible = matches!(
-                        evaluate_gear(&v, m, window, &d, prev_gear, em_gear),
+                        evaluate_gear(
+                            &v,
+                            m,
+                            window,
+                            &d,
+                            prev_gear,
+                            &MachineGear::new(&v, m, em_gear, d.wheel_speed_radps)
+                        ),
                         GearOption::Feasible(_)
                     );
                     assert!(excluded || !feasible, "t = {} s: shifted {prev_gear} -> {} within the dwell time while {prev_gear} was feasible", d.t_s, dec.gear_ice);

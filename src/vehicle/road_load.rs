@@ -39,7 +39,7 @@ impl RoadLoad {
                 frontal_area_m2,
                 air_density_kg_per_m3,
             } => {
-                rolling_resistance_coeff * mass_kg * GRAVITY_MPS2 * grade_rad.cos()
+                rolling_resistance_coeff * mass_kg * GRAVITY_MPS2 * cos_of_grade(grade_rad)
                     + 0.5
                         * air_density_kg_per_m3
                         * frontal_area_m2
@@ -71,7 +71,27 @@ pub fn wheel_force_n(
 ) -> f64 {
     rotating_mass_factor * mass_kg * accel_mps2
         + road_load.resistance_n(speed_mps, grade_rad, mass_kg)
-        + mass_kg * GRAVITY_MPS2 * grade_rad.sin()
+        + mass_kg * GRAVITY_MPS2 * sin_of_grade(grade_rad)
+}
+
+// Most cycles are flat: sin(0) = 0 and cos(0) = 1 exactly, without the call
+// (a twentieth of a thesis-strategy step).
+#[inline]
+fn sin_of_grade(grade_rad: f64) -> f64 {
+    if grade_rad == 0.0 {
+        grade_rad
+    } else {
+        grade_rad.sin()
+    }
+}
+
+#[inline]
+fn cos_of_grade(grade_rad: f64) -> f64 {
+    if grade_rad == 0.0 {
+        1.0
+    } else {
+        grade_rad.cos()
+    }
 }
 
 #[cfg(test)]
