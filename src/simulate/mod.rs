@@ -77,10 +77,18 @@ pub fn run_trace_with_report(
     for step in cycle.steps() {
         let d = demand(vehicle, &step);
         let decision = strategy.decide(vehicle, &d, soc);
-        let mut record = powertrain::evaluate(vehicle, &d, soc, &decision, &mut fuel_cum_g);
-        engine.apply(vehicle, &d, &mut record, &mut fuel_cum_g);
+        // Pushed first and finished in place: a record is a few hundred
+        // bytes, and each move of it is a copy.
+        records.push(powertrain::evaluate(
+            vehicle,
+            &d,
+            soc,
+            &decision,
+            &mut fuel_cum_g,
+        ));
+        let record = records.last_mut().expect("just pushed");
+        engine.apply(vehicle, &d, record, &mut fuel_cum_g);
         soc = record.soc;
-        records.push(record);
     }
     (Trace::from_records(&records), report)
 }

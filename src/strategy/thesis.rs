@@ -161,8 +161,19 @@ impl ThesisStrategy {
             .unwrap_or(0);
         let mg = MachineGear::new(v, m, em_gear, d.wheel_speed_radps);
         let speed_kmh = d.speed_mps * KMH_PER_MPS;
-        let mut buffer = [None::<Candidate>; 16];
-        let mut n_candidates = 0;
+        // Dwell: keep the current gear if it is still feasible; otherwise the
+        // feasible gear of lowest BSFC at its optimum, else the lowest BSFC of
+        // those moved off it (the first of equals, as `min_by`). Kept as the
+        // gears are evaluated: a candidate is a few hundred bytes.
+        let since_shift = d.t_s - self.last_shift_t_s;
+        let dwell_gear = if self.last_ice_gear != 0 && since_shift < self.params.shift_dwell_s {
+            self.last_ice_gear
+        } else {
+            0
+        };
+        let mut dwell: Option<Candidate> = None;
+        let mut best_at_optimum: Option<Candidate> = None;
+        let mut best_moved: Option<Candidate> = None;
         let mut best_effort: Option<(f64, GearOp)> = None;
         for g in 1..=gb.n_gears() {
             if g == 7 && speed_kmh < self.params.seventh_gear_min_speed_kmh {
@@ -174,8 +185,20 @@ impl ThesisStrategy {
             match evaluate_gear(v, m, window, d, g, &mg) {
                 GearOption::Impossible => {}
                 GearOption::Feasible(c) => {
-                    buffer[n_candidates] = Some(c);
-                    n_candidates += 1;
+                    if g == dwell_gear {
+                        dwell = Some(c);
+                    }
+                    let best = if c.at_optimum {
+                        &mut best_at_optimum
+                    } else {
+                        &mut best_moved
+                    };
+                    let better = best.as_ref().map_or(true, |b| {
+                        b.bsfc.partial_cmp(&c.bsfc) == Some(std::cmp::Ordering::Greater)
+                    });
+                    if better {
+                        *best = Some(c);
+                    }
                 }
                 GearOption::Short(op) => {
                     let deliverable_nm = op.deliverable_nm();
@@ -185,29 +208,7 @@ impl ThesisStrategy {
                 }
             }
         }
-        let candidates = || buffer[..n_candidates].iter().flatten();
-        // Dwell: keep the current gear if it is still feasible.
-        let since_shift = d.t_s - self.last_shift_t_s;
-        let chosen = if self.last_ice_gear != 0 && since_shift < self.params.shift_dwell_s {
-            candidates()
-                .find(|c| c.op.gear == self.last_ice_gear)
-                .copied()
-        } else {
-            None
-        }
-        .or_else(|| {
-            let pick = |at_opt: bool| {
-                candidates()
-                    .filter(|c| c.at_optimum == at_opt)
-                    .min_by(|a, b| {
-                        a.bsfc
-                            .partial_cmp(&b.bsfc)
-                            .unwrap_or(std::cmp::Ordering::Equal)
-                    })
-                    .copied()
-            };
-            pick(true).or_else(|| pick(false))
-        });
+        let chosen = dwell.or(best_at_optimum).or(best_moved);
         match chosen {
             Some(c) => c.op.decision(v, c.ice_torque_nm, true),
             None => match best_effort {
