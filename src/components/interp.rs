@@ -16,8 +16,14 @@ use crate::io::csv_table::NumericTable;
 #[derive(Debug, Clone)]
 pub struct Axis {
     values: Vec<f64>,
-    /// `(first, 1/mean step)`: the starting guess for [`Axis::locate`].
-    guess: (f64, f64),
+    /// The first and last breakpoints, the inverse of the mean step (the
+    /// starting guess of [`Axis::locate`]) and the last interval's index:
+    /// kept beside the values so that a lookup reads them without a bounds
+    /// check.
+    first: f64,
+    last: f64,
+    inv_step: f64,
+    last_index: usize,
 }
 
 /// Where a value falls on an axis: between breakpoints `index` and `index + 1`
@@ -56,8 +62,13 @@ impl Axis {
             }
         }
         let n = values.len();
-        let guess = (values[0], (n - 1) as f64 / (values[n - 1] - values[0]));
-        Ok(Axis { values, guess })
+        Ok(Axis {
+            first: values[0],
+            last: values[n - 1],
+            inv_step: (n - 1) as f64 / (values[n - 1] - values[0]),
+            last_index: n - 2,
+            values,
+        })
     }
 
     pub fn values(&self) -> &[f64] {
@@ -65,11 +76,11 @@ impl Axis {
     }
 
     pub fn first(&self) -> f64 {
-        self.values[0]
+        self.first
     }
 
     pub fn last(&self) -> f64 {
-        self.values[self.values.len() - 1]
+        self.last
     }
 
     /// Multiplies every breakpoint by `k` (> 0), keeping the order.
@@ -78,16 +89,16 @@ impl Axis {
         for v in &mut self.values {
             *v *= k;
         }
-        self.guess = (self.guess.0 * k, self.guess.1 / k);
+        self.first *= k;
+        self.last *= k;
+        self.inv_step /= k;
     }
 
     // Always inlined: it is called from every map lookup of every step, and
     // the call and the returned struct cost as much as the search.
     #[inline(always)]
     pub fn locate(&self, x: f64) -> Location {
-        let v = &self.values[..];
-        let n = v.len();
-        let (first, last) = (v[0], v[n - 1]);
+        let (first, last) = (self.first, self.last);
         if x <= first {
             return Location {
                 index: 0,
@@ -97,7 +108,7 @@ impl Axis {
         }
         if x >= last {
             return Location {
-                index: n - 2,
+                index: self.last_index,
                 weight: 1.0,
                 clamped: x > last,
             };
@@ -106,21 +117,25 @@ impl Axis {
         // either way (enough on a nearly uniform axis), else a binary search.
         // The guess goes through i64: on x86-64 a float-to-unsigned cast costs
         // a dozen more instructions than a signed one, in the hottest line of
-        // a simulation. It is >= 0 here (NaN casts to 0 and stays there).
-        let mut index =
-            (((x - self.guess.0) * self.guess.1) as i64).clamp(0, n as i64 - 2) as usize;
-        if v[index] > x {
+        // a simulation. It is >= 0 here (x > first; NaN casts to 0), so only
+        // its upper end needs a bound. The guess's breakpoints are the
+        // interval's unless it was off.
+        let v = &self.values[..];
+        let mut index = (((x - first) * self.inv_step) as i64 as usize).min(self.last_index);
+        let (mut a, mut b) = (v[index], v[index + 1]);
+        if a > x {
             index -= 1; // >= 0: v[0] < x
             if v[index] > x {
                 index = v.partition_point(|&b| b <= x) - 1;
             }
-        } else if v[index + 1] <= x {
+            (a, b) = (v[index], v[index + 1]);
+        } else if b <= x {
             index += 1; // <= n - 2: x < v[n - 1]
             if v[index + 1] <= x {
                 index = v.partition_point(|&b| b <= x) - 1;
             }
+            (a, b) = (v[index], v[index + 1]);
         }
-        let (a, b) = (v[index], v[index + 1]);
         Location {
             index,
             weight: (x - a) / (b - a),
