@@ -24,6 +24,15 @@ pub struct Battery {
     pub current_max_a: f64,
 }
 
+/// A state of charge with its open-circuit voltage: looked up once per step
+/// for every use in it (the strategy's power window, the step's current and
+/// next SoC), where the curve lookup is a tenth of a rule-based step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Charge {
+    pub soc: f64,
+    pub ocv_v: f64,
+}
+
 /// The battery's response to one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryStep {
@@ -35,6 +44,15 @@ pub struct BatteryStep {
 impl Battery {
     pub fn ocv_v(&self, soc: f64) -> f64 {
         self.cell_ocv.eval(soc) * self.cells_in_series
+    }
+
+    /// `soc` with its open-circuit voltage.
+    #[inline]
+    pub fn charge(&self, soc: f64) -> Charge {
+        Charge {
+            soc,
+            ocv_v: self.ocv_v(soc),
+        }
     }
 
     /// Charge capacity, A s.
@@ -75,7 +93,12 @@ impl Battery {
     /// equivalent circuit can deliver, and keeping the SoC inside its window
     /// at the end of a step of `h_s` seconds.
     pub fn power_limits_kw(&self, soc: f64, h_s: f64) -> (f64, f64) {
-        let u = self.ocv_v(soc);
+        self.power_limits_at(self.charge(soc), h_s)
+    }
+
+    /// [`Battery::power_limits_kw`] at a charge whose voltage is known.
+    pub fn power_limits_at(&self, charge: Charge, h_s: f64) -> (f64, f64) {
+        let Charge { soc, ocv_v: u } = charge;
         let q = self.capacity_as();
         // Discharge: the current is limited by the current rating, by the SoC
         // window, and by the maximum-power point U/(2R).
@@ -100,7 +123,12 @@ impl Battery {
     /// (discharge positive) over `h_s` seconds; `None` when no real current
     /// delivers that power.
     pub fn step(&self, soc: f64, power_kw: f64, h_s: f64) -> Option<BatteryStep> {
-        let u = self.ocv_v(soc);
+        self.step_at(self.charge(soc), power_kw, h_s)
+    }
+
+    /// [`Battery::step`] from a charge whose voltage is known.
+    pub fn step_at(&self, charge: Charge, power_kw: f64, h_s: f64) -> Option<BatteryStep> {
+        let Charge { soc, ocv_v: u } = charge;
         let r = self.resistance(power_kw);
         let p_w = power_kw * 1000.0;
         let disc = u * u - 4.0 * r * p_w;

@@ -9,6 +9,7 @@ pub mod soc_correction;
 pub mod summary;
 pub mod trace;
 
+use crate::components::battery::Charge;
 use crate::cycle::Cycle;
 use crate::demand::demand;
 use crate::error::{Error, Result};
@@ -76,13 +77,21 @@ pub fn run_trace_with_report(
     let mut engine = engine_state::EngineState::start(vehicle);
     for step in cycle.steps() {
         let d = demand(vehicle, &step);
-        let decision = strategy.decide(vehicle, &d, soc);
+        // The SoC's open-circuit voltage, once for the strategy and the step.
+        let charge = vehicle.battery.as_ref().map_or(
+            Charge {
+                soc,
+                ocv_v: f64::NAN,
+            },
+            |b| b.charge(soc),
+        );
+        let decision = strategy.decide(vehicle, &d, charge);
         // Pushed first and finished in place: a record is a few hundred
         // bytes, and each move of it is a copy.
         records.push(powertrain::evaluate(
             vehicle,
             &d,
-            soc,
+            charge,
             &decision,
             &mut fuel_cum_g,
         ));

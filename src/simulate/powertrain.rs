@@ -2,6 +2,7 @@
 //! become one [`StepRecord`] (fuel, machine electrical power, battery current
 //! and voltage, next SoC, mode and state).
 
+use crate::components::battery::Charge;
 use crate::gearbox::{shaft_of, Shaft};
 use crate::simulate::trace::{Mode, State, StepRecord};
 use crate::strategy::{Decision, Demand};
@@ -11,7 +12,7 @@ use crate::vehicle::Vehicle;
 pub fn evaluate(
     v: &Vehicle,
     d: &Demand,
-    soc: f64,
+    charge: Charge,
     dec: &Decision,
     fuel_cum_g: &mut f64,
 ) -> StepRecord {
@@ -43,7 +44,7 @@ pub fn evaluate(
         match &v.battery {
             Some(b) => {
                 let p = em_power_elec_kw + v.aux_electrical_kw;
-                match b.step(soc, p, d.h_s) {
+                match b.step_at(charge, p, d.h_s) {
                     Some(s) => {
                         let em_current = if s.voltage_v > 0.0 {
                             em_power_elec_kw * 1000.0 / s.voltage_v
@@ -63,7 +64,7 @@ pub fn evaluate(
                         // Beyond what the battery can deliver: strategies keep out of
                         // this, so reaching it is flagged rather than hidden.
                         demand_met = false;
-                        (0.0, b.ocv_v(soc), 0.0, soc, 0.0, v.aux_electrical_kw)
+                        (0.0, charge.ocv_v, 0.0, charge.soc, 0.0, v.aux_electrical_kw)
                     }
                 }
             }

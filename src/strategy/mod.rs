@@ -29,6 +29,7 @@ pub mod thesis;
 
 use serde::Serialize;
 
+use crate::components::battery::Charge;
 use crate::cycle::Cycle;
 use crate::vehicle::Vehicle;
 
@@ -113,13 +114,15 @@ impl Strategy {
         }
     }
 
-    pub fn decide(&mut self, vehicle: &Vehicle, demand: &Demand, soc: f64) -> Decision {
+    /// The step's decision at the battery's `charge` (its SoC is NaN
+    /// without a battery).
+    pub fn decide(&mut self, vehicle: &Vehicle, demand: &Demand, charge: Charge) -> Decision {
         match self {
-            Strategy::Thesis(s) => s.decide(vehicle, demand, soc),
+            Strategy::Thesis(s) => s.decide(vehicle, demand, charge),
             Strategy::ShiftSchedule(s) => s.decide(vehicle, demand),
-            Strategy::Ecms(s) => s.decide(vehicle, demand, soc),
-            Strategy::Dp(s) => s.decide(vehicle, demand, soc),
-            Strategy::ShiftMap(s) => s.decide(vehicle, demand, soc),
+            Strategy::Ecms(s) => s.decide(vehicle, demand, charge.soc),
+            Strategy::Dp(s) => s.decide(vehicle, demand, charge.soc),
+            Strategy::ShiftMap(s) => s.decide(vehicle, demand, charge),
         }
     }
 }

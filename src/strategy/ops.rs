@@ -21,6 +21,7 @@
 //! electrical power) to rank candidates; the outcome of a step (fuel, battery
 //! current, SoC) is still computed by `simulate::powertrain::evaluate`.
 
+use crate::components::battery::Charge;
 use crate::components::{Battery, Machine};
 use crate::gearbox::{mesh_loss_kw, source_torque_for_wheel, wheel_torque_from_source};
 use crate::strategy::{Decision, Demand};
@@ -30,7 +31,12 @@ use crate::vehicle::Vehicle;
 /// Electrical power the machine may draw (> 0) or deliver (< 0) this step,
 /// once the auxiliaries have been served: `(min, max)` in kW.
 pub fn em_power_window(b: &Battery, soc: f64, h_s: f64, aux_kw: f64) -> (f64, f64) {
-    let (p_min, p_max) = b.power_limits_kw(soc, h_s);
+    em_power_window_at(b, b.charge(soc), h_s, aux_kw)
+}
+
+/// [`em_power_window`] at a charge whose voltage is known.
+pub fn em_power_window_at(b: &Battery, charge: Charge, h_s: f64, aux_kw: f64) -> (f64, f64) {
+    let (p_min, p_max) = b.power_limits_at(charge, h_s);
     (p_min - aux_kw, p_max - aux_kw)
 }
 

@@ -26,9 +26,10 @@
 //! charges, above it boosts. Braking regenerates through the machine's gear,
 //! the engine off.
 
+use crate::components::battery::Charge;
 use crate::components::interp::Curve;
 use crate::strategy::ops::{
-    em_gear_at, em_power_window, ev_in_gear, overrun, priority, regen, GearOp,
+    em_gear_at, em_power_window_at, ev_in_gear, overrun, priority, regen, GearOp,
 };
 use crate::strategy::{Decision, Demand};
 pub use crate::strategy_config::ShiftMap;
@@ -104,7 +105,8 @@ impl ShiftMapStrategy {
         self.target.eval(v_kmh)
     }
 
-    pub fn decide(&mut self, v: &Vehicle, d: &Demand, soc: f64) -> Decision {
+    pub fn decide(&mut self, v: &Vehicle, d: &Demand, charge: Charge) -> Decision {
+        let soc = charge.soc;
         let gb = &v.gearbox;
         let m = v.machine.as_ref().expect("hybrid");
         let b = v.battery.as_ref().expect("hybrid");
@@ -119,13 +121,13 @@ impl ShiftMapStrategy {
             load_point_shift_max_kw,
             ..
         } = self.params;
-        let window = em_power_window(b, soc, d.h_s, v.aux_electrical_kw);
+        let window = em_power_window_at(b, charge, d.h_s, v.aux_electrical_kw);
         let v_kmh = d.speed_mps * KMH_PER_MPS;
         if d.standstill || d.wheel_speed_radps <= 0.0 {
             self.engine_on = false;
             self.shift_to(1, d, false);
             return Decision {
-                demand_met: v.aux_electrical_kw <= b.power_limits_kw(soc, d.h_s).1 + 1e-12,
+                demand_met: v.aux_electrical_kw <= b.power_limits_at(charge, d.h_s).1 + 1e-12,
                 ..Decision::default()
             };
         }

@@ -28,10 +28,11 @@
 //! gear has become infeasible. Below the engine's minimum speed in 1st gear the
 //! engine launches at idle speed with a slipping clutch.
 
+use crate::components::battery::Charge;
 use crate::components::Machine;
 use crate::gearbox::{shaft_of, Shaft};
 use crate::strategy::ops::{
-    em_power_window, ev_in_gear, machine_fits, priority, regen, GearOp, MachineGear,
+    em_power_window_at, ev_in_gear, machine_fits, priority, regen, GearOp, MachineGear,
 };
 use crate::strategy::{Decision, Demand};
 use crate::strategy_config::ThesisParams;
@@ -71,7 +72,8 @@ impl ThesisStrategy {
         }
     }
 
-    pub fn decide(&mut self, v: &Vehicle, d: &Demand, soc: f64) -> Decision {
+    pub fn decide(&mut self, v: &Vehicle, d: &Demand, charge: Charge) -> Decision {
+        let soc = charge.soc;
         let gb = &v.gearbox;
         let machine = v
             .machine
@@ -90,12 +92,12 @@ impl ThesisStrategy {
 
         let decision = if d.standstill || d.wheel_speed_radps <= 0.0 {
             Decision {
-                demand_met: v.aux_electrical_kw <= battery.power_limits_kw(soc, d.h_s).1 + 1e-12,
+                demand_met: v.aux_electrical_kw <= battery.power_limits_at(charge, d.h_s).1 + 1e-12,
                 ..Decision::default()
             }
         } else {
             // The battery window is looked up only where a source moves.
-            let window = em_power_window(battery, soc, d.h_s, v.aux_electrical_kw);
+            let window = em_power_window_at(battery, charge, d.h_s, v.aux_electrical_kw);
             if d.wheel_torque_nm < 0.0 {
                 regen(v, machine, window, d, self.params.regen_gear, &even)
             } else if let Some(ev) = self.try_ev(v, machine, window, d, soc, band_gear, &even) {
@@ -300,12 +302,12 @@ mod tests {
         for step in Cycle::load("wltc3b").unwrap().steps() {
             let d = demand(&v, &step);
             let (prev_gear, prev_shift) = (s.last_ice_gear, s.last_shift_t_s);
-            let dec = s.decide(&v, &d, soc);
+            let dec = s.decide(&v, &d, b.charge(soc));
             if prev_gear != 0 && dec.gear_ice != 0 && dec.gear_ice != prev_gear {
                 shifts += 1;
                 if d.t_s - prev_shift < p.shift_dwell_s {
                     early += 1;
-                    let window = em_power_window(b, soc, d.h_s, v.aux_electrical_kw);
+                    let window = em_power_window_at(b, b.charge(soc), d.h_s, v.aux_electrical_kw);
                     let em_gear = dec.gear_em;
                     let excluded = (prev_gear == 7
                         && d.speed_mps * KMH_PER_MPS < p.seventh_gear_min_speed_kmh)
@@ -324,7 +326,7 @@ mod tests {
                     assert!(excluded || !feasible, "t = {} s: shifted {prev_gear} -> {} within the dwell time while {prev_gear} was feasible", d.t_s, dec.gear_ice);
                 }
             }
-            let r = powertrain::evaluate(&v, &d, soc, &dec, &mut fuel);
+            let r = powertrain::evaluate(&v, &d, b.charge(soc), &dec, &mut fuel);
             soc = r.soc;
         }
         assert!(shifts > 0, "no engine shifts at all on WLTC 3b");

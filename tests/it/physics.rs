@@ -377,6 +377,7 @@ initial_coolant_c = 23.0
 #[test]
 fn without_thermal_model_and_fuel_keys_the_trace_is_the_bare_map() {
     // Today's physics: the decisions evaluated by powertrain::evaluate alone.
+    use ptverify::components::battery::Charge;
     use ptverify::demand::demand;
     use ptverify::simulate::powertrain;
     use ptverify::strategy::Strategy;
@@ -388,8 +389,12 @@ fn without_thermal_model_and_fuel_keys_the_trace_is_the_bare_map() {
         let mut fuel = 0.0;
         for (i, step) in c.steps().enumerate() {
             let d = demand(&v, &step);
-            let dec = strategy.decide(&v, &d, f64::NAN);
-            let mut r = powertrain::evaluate(&v, &d, f64::NAN, &dec, &mut fuel);
+            let none = Charge {
+                soc: f64::NAN,
+                ocv_v: f64::NAN,
+            };
+            let dec = strategy.decide(&v, &d, none);
+            let mut r = powertrain::evaluate(&v, &d, none, &dec, &mut fuel);
             assert!(sim.trace.coolant_temp_c[i].is_nan());
             r.coolant_temp_c = sim.trace.coolant_temp_c[i];
             let mut got = sim.trace.record(i);

@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+use ptverify::components::battery::Charge;
 use ptverify::cycle::Cycle;
 use ptverify::demand::demand;
 use ptverify::simulate::soc_correction::soc_corrected_fuel_g;
@@ -58,16 +59,18 @@ fn cycle_head(name: &str, n: usize) -> Cycle {
 fn replay(
     v: &Vehicle,
     cycle: &Cycle,
-    mut decide: impl FnMut(&Demand, f64) -> Decision,
+    mut decide: impl FnMut(&Demand, Charge) -> Decision,
 ) -> Vec<ptverify::simulate::StepRecord> {
-    let mut soc = v.battery.as_ref().unwrap().soc_initial;
+    let b = v.battery.as_ref().unwrap();
+    let mut soc = b.soc_initial;
     let mut fuel = 0.0;
     cycle
         .steps()
         .map(|step| {
             let d = demand(v, &step);
-            let dec = decide(&d, soc);
-            let r = powertrain::evaluate(v, &d, soc, &dec, &mut fuel);
+            let charge = b.charge(soc);
+            let dec = decide(&d, charge);
+            let r = powertrain::evaluate(v, &d, charge, &dec, &mut fuel);
             soc = r.soc;
             r
         })
@@ -323,7 +326,7 @@ fn ecms_keeps_its_gear_for_the_dwell_time_unless_it_became_infeasible() {
     for name in ["wltc3b", "ftp75"] {
         let c = Cycle::load(name).unwrap();
         let mut s = EcmsStrategy::new(p.clone(), &v, &c);
-        replay(&v, &c, |d, soc| s.decide(&v, d, soc));
+        replay(&v, &c, |d, charge| s.decide(&v, d, charge.soc));
         let shifts = s.shifts();
         assert!(shifts.len() > 20, "{name}: {} shifts", shifts.len());
         let mut early = 0;
@@ -362,7 +365,7 @@ fn shift_map_respects_its_hysteresis() {
     ] {
         let p = ShiftMapParams::default();
         let mut s = ShiftMapStrategy::new(p.clone(), &v);
-        let trace = replay(&v, &c, |d, soc| s.decide(&v, d, soc));
+        let trace = replay(&v, &c, |d, charge| s.decide(&v, d, charge));
         assert!(trace.iter().all(|r| r.demand_met));
         let map = s.map().clone();
         let shifts = s.shifts().to_vec();
