@@ -51,16 +51,6 @@ pub struct ThesisStrategy {
     even: Vec<u8>,
 }
 
-/// One engine gear evaluated in HEV mode: the gear's operating point and the
-/// engine torque chosen in it.
-#[derive(Debug, Clone, Copy)]
-struct Candidate {
-    op: GearOp,
-    ice_torque_nm: f64,
-    bsfc: f64,
-    at_optimum: bool,
-}
-
 impl ThesisStrategy {
     pub fn new(params: ThesisParams) -> Self {
         ThesisStrategy {
@@ -163,20 +153,16 @@ impl ThesisStrategy {
             .unwrap_or(0);
         let mg = MachineGear::new(v, m, em_gear, d.wheel_speed_radps);
         let speed_kmh = d.speed_mps * KMH_PER_MPS;
-        // Dwell: keep the current gear if it is still feasible; otherwise the
-        // feasible gear of lowest BSFC at its optimum, else the lowest BSFC of
-        // those moved off it (the first of equals, as `min_by`). Kept as the
-        // gears are evaluated: a candidate is a few hundred bytes.
         let since_shift = d.t_s - self.last_shift_t_s;
         let dwell_gear = if self.last_ice_gear != 0 && since_shift < self.params.shift_dwell_s {
             self.last_ice_gear
         } else {
             0
         };
-        let mut dwell: Option<Candidate> = None;
-        let mut best_at_optimum: Option<Candidate> = None;
-        let mut best_moved: Option<Candidate> = None;
-        let mut best_effort: Option<(f64, GearOp)> = None;
+        // Every engine gear's operating point (held in place: each is a few
+        // hundred bytes).
+        let mut ops = [None::<GearOp>; 16];
+        let mut n = 0;
         for g in 1..=gb.n_gears() {
             if g == 7 && speed_kmh < self.params.seventh_gear_min_speed_kmh {
                 continue;
@@ -184,90 +170,77 @@ impl ThesisStrategy {
             if shaft_of(g) == Shaft::Even && g != em_gear {
                 continue;
             }
-            match evaluate_gear(v, m, window, d, g, &mg) {
-                GearOption::Impossible => {}
-                GearOption::Feasible(c) => {
-                    if g == dwell_gear {
-                        dwell = Some(c);
-                    }
-                    let best = if c.at_optimum {
-                        &mut best_at_optimum
-                    } else {
-                        &mut best_moved
-                    };
-                    let better = best.as_ref().map_or(true, |b| {
-                        b.bsfc.partial_cmp(&c.bsfc) == Some(std::cmp::Ordering::Greater)
-                    });
-                    if better {
-                        *best = Some(c);
+            ops[n] = GearOp::with_machine(v, m, d, g, &mg);
+            if ops[n].is_some() {
+                n += 1;
+            }
+        }
+        let ops = &ops[..n];
+        let op = |k: usize| ops[k].as_ref().expect("the first n are set");
+        // Dwell: keep the current gear if it is still feasible.
+        if let Some(k) = (0..n).find(|&k| op(k).gear == dwell_gear) {
+            if let Some((t_e, _)) = near_optimum(m, op(k), window) {
+                return op(k).decision(v, t_e, true);
+            }
+        }
+        // Otherwise the feasible gear of lowest BSFC at its optimum (the
+        // first of equals in gear order), else the lowest BSFC of those the
+        // battery or the machine moved off it. At its optimum a gear's BSFC
+        // is that of the min-BSFC line, known before its machine power, so
+        // the gears are tried in that order and the first feasible at its
+        // optimum is the choice: the others' machine power is not needed.
+        let mut order = [0usize; 16];
+        for k in 0..n {
+            // Insertion by BSFC, after its equals: gear order among them.
+            let mut i = k;
+            while i > 0 && op(order[i - 1]).bsfc_opt > op(k).bsfc_opt {
+                order[i] = order[i - 1];
+                i -= 1;
+            }
+            order[i] = k;
+        }
+        let mut best_moved: Option<(f64, usize, f64)> = None;
+        let mut best_effort: Option<(f64, usize)> = None;
+        for &k in &order[..n] {
+            let o = op(k);
+            match near_optimum(m, o, window) {
+                Some((t_e, true)) => return o.decision(v, t_e, true),
+                Some((t_e, false)) => {
+                    let bsfc = v.engine.bsfc_g_per_kwh(o.ice_speed_rpm, t_e);
+                    if best_moved.map_or(true, |(b, j, _)| bsfc < b || (bsfc == b && k < j)) {
+                        best_moved = Some((bsfc, k, t_e));
                     }
                 }
-                GearOption::Short(op) => {
-                    let deliverable_nm = op.deliverable_nm();
-                    if best_effort.map_or(true, |(best, _)| deliverable_nm > best) {
-                        best_effort = Some((deliverable_nm, op));
+                None => {
+                    let deliverable_nm = o.deliverable_nm();
+                    if best_effort.map_or(true, |(b, j)| {
+                        deliverable_nm > b || (deliverable_nm == b && k < j)
+                    }) {
+                        best_effort = Some((deliverable_nm, k));
                     }
                 }
             }
         }
-        let chosen = dwell.or(best_at_optimum).or(best_moved);
-        match chosen {
-            Some(c) => c.op.decision(v, c.ice_torque_nm, true),
-            None => match best_effort {
-                Some((_, op)) => op.full_load_decision(v),
-                // Not even 1st gear can turn the engine: nothing can drive.
-                None => Decision {
-                    demand_met: false,
-                    ..Decision::default()
-                },
+        match (best_moved, best_effort) {
+            (Some((_, k, t_e)), _) => op(k).decision(v, t_e, true),
+            (None, Some((_, k))) => op(k).full_load_decision(v),
+            // Not even 1st gear can turn the engine: nothing can drive.
+            (None, None) => Decision {
+                demand_met: false,
+                ..Decision::default()
             },
         }
     }
 }
 
-/// What one engine gear can do this step.
-#[derive(Debug, Clone, Copy)]
-enum GearOption {
-    /// The engine cannot turn in this gear.
-    Impossible,
-    /// The demand can be met; the candidate operating point.
-    Feasible(Candidate),
-    /// The demand cannot be met (engine at full load, machine at its maximum
-    /// is the most this gear delivers).
-    Short(GearOp),
-}
-
-/// Evaluates engine gear `g` with the machine in `em_gear`: the torque of
+/// The engine torque of gear operating point `op` in HEV mode: the torque of
 /// minimum BSFC at the gear's engine speed, moved as little as the machine's
-/// limits and the battery window require (the shared solver's `torque_near`).
-fn evaluate_gear(
-    v: &Vehicle,
-    m: &Machine,
-    window: (f64, f64),
-    d: &Demand,
-    g: u8,
-    mg: &MachineGear,
-) -> GearOption {
-    let Some(op) = GearOp::with_machine(v, m, d, g, mg) else {
-        return GearOption::Impossible;
-    };
-    match op.torque_near(m, op.t_opt, window) {
-        None => GearOption::Short(op),
-        Some((t_e, moved)) => {
-            let at_optimum = !moved && (t_e - op.t_opt).abs() <= 1e-9;
-            GearOption::Feasible(Candidate {
-                op,
-                ice_torque_nm: t_e,
-                // At the optimum, the BSFC of the min-BSFC line (thesis figure 4.7).
-                bsfc: if at_optimum {
-                    op.bsfc_opt
-                } else {
-                    v.engine.bsfc_g_per_kwh(op.ice_speed_rpm, t_e)
-                },
-                at_optimum,
-            })
-        }
-    }
+/// limits and the battery window require (the shared solver's
+/// `torque_near`), and whether it stayed at the optimum; `None` when the
+/// demand cannot be met in this gear.
+fn near_optimum(m: &Machine, op: &GearOp, window: (f64, f64)) -> Option<(f64, bool)> {
+    let (t_e, moved) = op.torque_near(m, op.t_opt, window)?;
+    Some((t_e, !moved && (t_e - op.t_opt).abs() <= 1e-9))
 }
 
 #[cfg(test)]
@@ -312,17 +285,9 @@ mod tests {
                     let excluded = (prev_gear == 7
                         && d.speed_mps * KMH_PER_MPS < p.seventh_gear_min_speed_kmh)
                         || (prev_gear % 2 == 0 && prev_gear != em_gear);
-                    let feasible = matches!(
-                        evaluate_gear(
-                            &v,
-                            m,
-                            window,
-                            &d,
-                            prev_gear,
-                            &MachineGear::new(&v, m, em_gear, d.wheel_speed_radps)
-                        ),
-                        GearOption::Feasible(_)
-                    );
+                    let mg = MachineGear::new(&v, m, em_gear, d.wheel_speed_radps);
+                    let feasible = GearOp::with_machine(&v, m, &d, prev_gear, &mg)
+                        .is_some_and(|op| near_optimum(m, &op, window).is_some());
                     assert!(excluded || !feasible, "t = {} s: shifted {prev_gear} -> {} within the dwell time while {prev_gear} was feasible", d.t_s, dec.gear_ice);
                 }
             }
