@@ -9,6 +9,7 @@ use crate::strategy::{Decision, Demand};
 use crate::units::{rpm_to_radps, KMH_PER_MPS};
 use crate::vehicle::Vehicle;
 
+#[inline]
 pub fn evaluate(
     v: &Vehicle,
     d: &Demand,

@@ -414,6 +414,7 @@ impl GearOp {
 
     /// [`GearOp::new`] with the machine's side of the step already found
     /// (the thesis strategy evaluates every engine gear with one machine gear).
+    #[inline]
     pub fn with_machine(
         v: &Vehicle,
         m: &Machine,
