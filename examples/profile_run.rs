@@ -21,13 +21,18 @@ use ptverify::vehicle::Vehicle;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.len() != 5 {
-        eprintln!("usage: profile_run VEHICLE STRATEGY CYCLE N  (e.g. default thesis wltc3b 2)");
+        eprintln!("usage: profile_run VEHICLE STRATEGY CYCLE N  (e.g. default thesis wltc3b 2; STRATEGY `default`: the vehicle's own)");
         std::process::exit(2);
     }
     let vehicle = Vehicle::load(Path::new(&format!("data/vehicles/{}.toml", args[1])))
         .unwrap_or_else(|e| panic!("{e}"));
-    let config = StrategyConfig::default_for(&args[2])
-        .unwrap_or_else(|| panic!("unknown strategy `{}`", args[2]));
+    // `default`: the vehicle's own strategy (a conventional car's schedule).
+    let config = if args[2] == "default" {
+        vehicle.strategy.clone()
+    } else {
+        StrategyConfig::default_for(&args[2])
+            .unwrap_or_else(|| panic!("unknown strategy `{}`", args[2]))
+    };
     let cycle = Cycle::load(&args[3]).unwrap_or_else(|e| panic!("{e}"));
     let n: usize = args[4].parse().expect("N: a number of runs");
     let fuel_g: f64 = (0..n)
