@@ -176,17 +176,7 @@ fn the_stages_chain_and_the_score_follows_from_the_traces() {
     );
 
     let model = dir.path().join("model.json");
-    let stdout = ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(&db),
-        "--features",
-        s(&features),
-        "--out",
-        s(&model),
-        "--pipeline",
-        s(&p),
-    ]));
+    let stdout = fit_model(&db, &features, &model, &["--pipeline", s(&p)]);
     assert!(
         stdout.contains("(intercept)") && stdout.contains("held-out MSE"),
         "{stdout}"
@@ -374,31 +364,14 @@ fn the_stages_chain_and_the_score_follows_from_the_traces() {
         s(&out),
     ]));
     assert!(again.contains("up to date"), "{again}");
-    let again = ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(&db),
-        "--features",
-        s(&features),
-        "--out",
-        s(&model),
-        "--pipeline",
-        s(&p),
-    ]));
+    let again = fit_model(&db, &features, &model, &["--pipeline", s(&p)]);
     assert!(again.contains("up to date"), "{again}");
-    let other = ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(&db),
-        "--features",
-        s(&features),
-        "--out",
-        s(&model),
-        "--pipeline",
-        s(&p),
-        "--seed",
-        "4",
-    ]));
+    let other = fit_model(
+        &db,
+        &features,
+        &model,
+        &["--pipeline", s(&p), "--seed", "4"],
+    );
     assert!(!other.contains("up to date"), "{other}");
 }
 
@@ -411,16 +384,7 @@ fn rank_of_a_database_run_is_the_model_applied_to_its_rows() {
     let regs = ["test_mass_kg", "ice_torque_nm", "em_torque_nm"];
     let features = features_file(dir.path(), &regs);
     let model = dir.path().join("model.json");
-    ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(&db),
-        "--features",
-        s(&features),
-        "--out",
-        s(&model),
-        "--clamp-at-zero",
-    ]));
+    fit_model(&db, &features, &model, &["--clamp-at-zero"]);
     let m = json(&model);
     assert_eq!(m["clamp_at_zero"], true);
     let out = dir.path().join("rank");
@@ -488,16 +452,7 @@ fn an_out_of_domain_candidate_is_flagged() {
         &["test_mass_kg", "ice_torque_nm", "em_torque_nm"],
     );
     let model = dir.path().join("model.json");
-    ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(&db),
-        "--features",
-        s(&features),
-        "--out",
-        s(&model),
-        "--quiet",
-    ]));
+    fit_model(&db, &features, &model, &["--quiet"]);
     let out = dir.path().join("rank");
     let stdout = ok(&ptverify(&[
         "rank",
@@ -533,16 +488,7 @@ fn several_candidates_give_one_table() {
         &["test_mass_kg", "ice_torque_nm", "em_torque_nm"],
     );
     let model = dir.path().join("model.json");
-    ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(&db),
-        "--features",
-        s(&features),
-        "--out",
-        s(&model),
-        "--quiet",
-    ]));
+    fit_model(&db, &features, &model, &["--quiet"]);
     let p = pipeline_file(
         dir.path(),
         &["test_mass_kg"],

@@ -48,6 +48,22 @@ pub fn fails(o: &Output, needles: &[&str]) -> String {
     err
 }
 
+/// `ptverify fit --database DB --features F --out MODEL` and any `extra`
+/// arguments: the model the ranking tests start from. Returns its stdout.
+pub fn fit_model(db: &Path, features: &Path, model: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "fit",
+        "--database",
+        s(db),
+        "--features",
+        s(features),
+        "--out",
+        s(model),
+    ];
+    args.extend_from_slice(extra);
+    ok(&ptverify(&args))
+}
+
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
