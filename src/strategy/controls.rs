@@ -29,7 +29,7 @@
 //! When no gear can meet a step's demand, the gear that delivers the most does
 //! so at full load (engine and machine), flagged `demand_met = false`.
 
-use crate::components::interp::{Location, Map2};
+use crate::components::interp::Map2;
 use crate::components::Machine;
 use crate::cycle::Cycle;
 use crate::demand::demand;
@@ -396,17 +396,15 @@ impl ControlSet {
     ///
     /// At the gear's fixed engine and machine speeds both maps are first cut
     /// into 1-D slices along torque (the same bilinear interpolation, done
-    /// once per gear); the candidates are visited in increasing engine torque
-    /// (so decreasing machine torque), each slice with a pointer that only
-    /// moves one way.
+    /// once per gear, over the intervals the gear's torque range reaches);
+    /// the candidates are visited in decreasing engine torque (so increasing
+    /// machine torque), each slice with a pointer that only moves one way.
     fn engine_points(&self, v: &Vehicle, m: &Machine, op: &GearOp, s: &mut Scratch) {
         let e = &v.engine;
         let (lo, hi) = (op.lo, op.hi);
         let f_axis = e.fuel_map.y_axis().values();
-        let fuel_slice = SliceWalk::new(&e.fuel_map, op.ice_speed_rpm);
         let em = op.em_gear != 0;
         let m_axis = m.efficiency_map.y_axis().values();
-        let eff_slice = SliceWalk::new(&m.efficiency_map, if em { op.em_speed_rpm } else { 0.0 });
         // Candidates in decreasing engine torque (increasing machine torque):
         // the specials, the fuel breakpoints and the machine breakpoints,
         // merged; each interval split into `torque_subdivisions` parts.
@@ -426,7 +424,8 @@ impl ControlSet {
         }
         let t = &mut s.torques;
         t.clear();
-        let (mut i_sp, mut i_f, mut i_m) = (0usize, nf, 0usize);
+        // The fuel breakpoints above `hi` are never candidates: start below.
+        let (mut i_sp, mut i_f, mut i_m) = (0usize, f_axis.partition_point(|&y| y <= hi), 0usize);
         loop {
             let a = if i_sp < 4 {
                 specials[i_sp]
@@ -466,74 +465,152 @@ impl ControlSet {
         let c_wheel = op.ratio_e * op.eff_e; // engine torque above t_acc > 0 here
         let (c_pos, c_neg) = (1.0 / (op.ratio_m * op.eff_m), op.eff_m / op.ratio_m);
         let c_mech = crate::units::rpm_to_radps(op.em_speed_rpm) / 1000.0;
-        let mut kf = nf - 2;
+        let em_torque = |te: f64| {
+            if op.shared_k > 0.0 {
+                // The machine shares the engine's path (P2, P0).
+                crate::gearbox::source_torque_for_wheel(
+                    op.t_in - (te - op.t_acc),
+                    op.shared_k,
+                    op.shared_eff,
+                )
+            } else {
+                let x = op.wheel_torque_nm - (te - op.t_acc) * c_wheel;
+                if x > 0.0 {
+                    x * c_pos
+                } else {
+                    x * c_neg
+                }
+            }
+        };
+        // The interval of each map a torque falls in (the last one for the
+        // map's end): the walks below reach the same ones.
+        let (f_first, f_last) = (f_axis[0], f_axis[nf - 1]);
+        let (m_first, m_last) = (m_axis[0], m_axis[nm - 1]);
+        let f_interval = |te: f64| {
+            let tf = te.clamp(f_first, f_last);
+            f_axis[..nf - 1]
+                .partition_point(|&y| y <= tf)
+                .saturating_sub(1)
+        };
+        let m_interval =
+            |tm: f64| m_axis[1..nm - 1].partition_point(|&y| y <= tm.clamp(m_first, m_last));
+        let mut kf = f_interval(t.first().map_or(hi, |&t0| t0));
+        s.fuel_slice.cut(
+            &e.fuel_map,
+            op.ice_speed_rpm,
+            f_interval(lo).saturating_sub(1),
+            kf,
+        );
         let mut km = 0usize;
-        let (mut fuel_at, mut eff_at) = (fuel_slice.interval(kf), eff_slice.interval(km));
-        s.points.clear();
-        for idx in 0..t.len() {
-            let parts = if idx + 1 < t.len() { sub } else { 1 };
-            for part in 0..parts {
-                let te = if part == 0 {
-                    t[idx]
-                } else {
-                    t[idx] + (t[idx + 1] - t[idx]) * part as f64 / sub as f64
-                };
-                let tf = te.clamp(f_axis[0], f_axis[nf - 1]);
-                while kf > 0 && f_axis[kf] > tf {
-                    kf -= 1;
-                }
-                if fuel_at.k != kf {
-                    fuel_at = fuel_slice.interval(kf);
-                }
-                let fuel = (fuel_at.z + (tf - f_axis[kf]) * fuel_at.slope).max(0.0) * fuel_factor;
-                let p_e = if em {
-                    let t_m = if op.shared_k > 0.0 {
-                        // The machine shares the engine's path (P2, P0).
-                        crate::gearbox::source_torque_for_wheel(
-                            op.t_in - (te - op.t_acc),
-                            op.shared_k,
-                            op.shared_eff,
-                        )
-                    } else {
-                        let x = op.wheel_torque_nm - (te - op.t_acc) * c_wheel;
-                        if x > 0.0 {
-                            x * c_pos
-                        } else {
-                            x * c_neg
-                        }
-                    };
-                    let p_mech = t_m * c_mech;
-                    if p_mech == 0.0 {
-                        0.0
-                    } else {
-                        let tc = t_m.clamp(m_axis[0], m_axis[nm - 1]);
-                        while km + 2 < nm && m_axis[km + 1] <= tc {
-                            km += 1;
-                        }
-                        while km > 0 && m_axis[km] > tc {
-                            km -= 1;
-                        }
-                        if eff_at.k != km {
-                            eff_at = eff_slice.interval(km);
-                        }
-                        let eta = (eff_at.z + (tc - m_axis[km]) * eff_at.slope).clamp(1e-3, 1.0);
-                        if p_mech > 0.0 {
-                            p_mech / eta
-                        } else {
-                            p_mech * eta
-                        }
+        if em {
+            // Machine torque falls as engine torque rises (also as computed).
+            let (k0, k1) = (m_interval(em_torque(hi)), m_interval(em_torque(lo)));
+            s.eff_slice.cut(
+                &m.efficiency_map,
+                op.em_speed_rpm,
+                k0.saturating_sub(1),
+                (k1 + 1).min(nm - 2),
+            );
+            km = k0;
+        }
+        if sub > 1 {
+            // The candidates with each interval split: into `s.em_torques`,
+            // free now.
+            let tes = &mut s.em_torques;
+            tes.clear();
+            for idx in 0..t.len() {
+                tes.push(t[idx]);
+                if idx + 1 < t.len() {
+                    for part in 1..sub {
+                        tes.push(t[idx] + (t[idx + 1] - t[idx]) * part as f64 / sub as f64);
                     }
-                } else {
+                }
+            }
+            std::mem::swap(t, tes);
+        }
+        let (fuel_slice, eff_slice) = (&s.fuel_slice, &s.eff_slice);
+        let (fuel_map, eff_map) = (&e.fuel_map, &m.efficiency_map);
+        // The points go to `raw` in candidate order; while they come sorted
+        // by power (the usual case: decreasing engine torque), the lower hull
+        // of `lower_hull` is built as they come, in `hull[..n]`.
+        let np = t.len();
+        let zero = Point {
+            t: 0.0,
+            fuel_gps: 0.0,
+            p_e_kw: 0.0,
+        };
+        s.points.clear();
+        s.points.resize(np, zero);
+        s.hull.clear();
+        s.hull.resize(np, zero);
+        let (raw, hull) = (&mut s.points[..], &mut s.hull[..]);
+        let (mut n, mut sorted) = (0usize, true);
+        // The power of the previous point, and of the last one the chain took.
+        let (mut prev_p, mut last_p) = (f64::NAN, f64::NAN);
+        for (i, (&te, slot)) in t.iter().zip(raw.iter_mut()).enumerate() {
+            let tf = te.clamp(f_first, f_last);
+            while kf > 0 && f_axis[kf] > tf {
+                kf -= 1;
+            }
+            let (z, slope) = fuel_slice.interval(fuel_map, kf);
+            let fuel = (z + (tf - f_axis[kf]) * slope).max(0.0) * fuel_factor;
+            let p_e = if em {
+                let t_m = em_torque(te);
+                let p_mech = t_m * c_mech;
+                if p_mech == 0.0 {
                     0.0
-                };
-                s.points.push(Point {
-                    t: te,
-                    fuel_gps: fuel,
-                    p_e_kw: p_e,
-                });
+                } else {
+                    let tc = t_m.clamp(m_first, m_last);
+                    while km + 2 < nm && m_axis[km + 1] <= tc {
+                        km += 1;
+                    }
+                    while km > 0 && m_axis[km] > tc {
+                        km -= 1;
+                    }
+                    let (z, slope) = eff_slice.interval(eff_map, km);
+                    let eta = (z + (tc - m_axis[km]) * slope).clamp(1e-3, 1.0);
+                    if p_mech > 0.0 {
+                        p_mech / eta
+                    } else {
+                        p_mech * eta
+                    }
+                }
+            } else {
+                0.0
+            };
+            let p = Point {
+                t: te,
+                fuel_gps: fuel,
+                p_e_kw: p_e,
+            };
+            *slot = p;
+            if i > 0 && p_e < prev_p {
+                sorted = false;
+            }
+            prev_p = p_e;
+            // `lower_hull`'s dedup (equal powers: the first stays) and chain.
+            if sorted && (i == 0 || p_e != last_p) {
+                last_p = p_e;
+                while n >= 2 {
+                    let (a, b) = (hull[n - 2], hull[n - 1]);
+                    let cross = (b.p_e_kw - a.p_e_kw) * (p.fuel_gps - a.fuel_gps)
+                        - (b.fuel_gps - a.fuel_gps) * (p.p_e_kw - a.p_e_kw);
+                    if cross <= 0.0 {
+                        n -= 1;
+                    } else {
+                        break;
+                    }
+                }
+                hull[n] = p;
+                n += 1;
             }
         }
-        lower_hull(&mut s.points);
+        if sorted {
+            std::mem::swap(&mut s.points, &mut s.hull);
+            s.points.truncate(n);
+        } else {
+            lower_hull(&mut s.points);
+        }
         simplify_hull(&mut s.points, self.resolution.hull_tolerance_gps);
     }
 }
@@ -542,50 +619,79 @@ impl ControlSet {
 struct Scratch {
     torques: Vec<f64>,
     em_torques: Vec<f64>,
+    /// The candidates of a gear (then its hull), and the hull as it is built.
     points: Vec<Point>,
+    hull: Vec<Point>,
+    fuel_slice: Slice,
+    eff_slice: Slice,
 }
 
 /// A 2-D map cut at a fixed first-axis value into a 1-D slice along its
-/// second axis (the same bilinear interpolation), evaluated one interval at
-/// a time as a walk along the second axis reaches it: a gear's candidates
-/// touch only the intervals within its torque range.
-struct SliceWalk<'a> {
-    map: &'a Map2,
-    at: Location,
+/// second axis (the same bilinear interpolation), over the intervals a
+/// gear's candidates reach: the slice's value at each breakpoint and each
+/// interval's slope, each computed once.
+#[derive(Default)]
+struct Slice {
+    /// Row of the first axis and weight of the next row.
+    row: usize,
+    weight: f64,
+    /// Intervals `first..first + slope.len()`; `z` has one value more.
+    first: usize,
+    z: Vec<f64>,
+    slope: Vec<f64>,
 }
 
-/// Interval `k` of a slice: its value at breakpoint `k` and its slope.
-#[derive(Clone, Copy)]
-struct SliceInterval {
-    k: usize,
-    z: f64,
-    slope: f64,
-}
-
-impl<'a> SliceWalk<'a> {
-    fn new(map: &'a Map2, x: f64) -> Self {
-        SliceWalk {
-            map,
-            at: map.x_axis().locate(x),
+impl Slice {
+    /// The slice of `map` at `x` over intervals `first..=last`.
+    fn cut(&mut self, map: &Map2, x: f64, first: usize, last: usize) {
+        let at = map.x_axis().locate(x);
+        let (row, w) = (at.index, at.weight);
+        self.row = row;
+        self.weight = w;
+        self.first = first;
+        // Plain loops over pre-sized buffers (the map's fields stay in
+        // registers; an `extend` through a closure reloads them per value).
+        let y = &map.y_axis().values()[first..last + 2];
+        self.z.clear();
+        self.z.resize(y.len(), 0.0);
+        for (j, z) in (first..).zip(self.z.iter_mut()) {
+            let (a, b) = (map.at(row, j), map.at(row + 1, j));
+            *z = a + w * (b - a);
+        }
+        self.slope.clear();
+        self.slope.resize(y.len() - 1, 0.0);
+        for ((s, z), y) in self
+            .slope
+            .iter_mut()
+            .zip(self.z.windows(2))
+            .zip(y.windows(2))
+        {
+            *s = (z[1] - z[0]) / (y[1] - y[0]);
         }
     }
 
-    fn value(&self, j: usize) -> f64 {
-        let (a, b) = (
-            self.map.at(self.at.index, j),
-            self.map.at(self.at.index + 1, j),
-        );
-        a + self.at.weight * (b - a)
+    #[inline]
+    fn value(&self, map: &Map2, j: usize) -> f64 {
+        let (a, b) = (map.at(self.row, j), map.at(self.row + 1, j));
+        a + self.weight * (b - a)
     }
 
-    fn interval(&self, k: usize) -> SliceInterval {
-        let y = self.map.y_axis().values();
-        let z = self.value(k);
-        SliceInterval {
-            k,
-            z,
-            slope: (self.value(k + 1) - z) / (y[k + 1] - y[k]),
+    /// Interval `k` of the slice: its value at breakpoint `k` and its slope.
+    #[inline(always)]
+    fn interval(&self, map: &Map2, k: usize) -> (f64, f64) {
+        match k.checked_sub(self.first) {
+            Some(i) if i < self.slope.len() => (self.z[i], self.slope[i]),
+            _ => self.outside(map, k),
         }
+    }
+
+    /// An interval outside the range cut (not reached on the shipped maps).
+    #[cold]
+    #[inline(never)]
+    fn outside(&self, map: &Map2, k: usize) -> (f64, f64) {
+        let y = map.y_axis().values();
+        let z = self.value(map, k);
+        (z, (self.value(map, k + 1) - z) / (y[k + 1] - y[k]))
     }
 }
 
