@@ -122,6 +122,19 @@ pub struct EcmsStrategy {
     state: State,
     report: EcmsReport,
     shifts: Vec<Shift>,
+    /// The shooting's run at the trace's factor, step by step: the trace
+    /// replays its choices while the trace's SoC is that run's, bit for bit
+    /// (`choose` would make the same choice again).
+    plan: Vec<Planned>,
+    /// The trace's SoC left the plan's at some step (`choose` from then on).
+    off_plan: bool,
+}
+
+/// One step of a shooting run: the SoC it started from and the choice.
+#[derive(Debug, Clone, Copy)]
+struct Planned {
+    soc: f64,
+    choice: Choice,
 }
 
 /// A change of the selected gear in the trace's run.
@@ -170,9 +183,13 @@ impl EcmsStrategy {
                 fallback_steps: 0,
             },
             shifts: Vec::new(),
+            plan: Vec::new(),
+            off_plan: false,
         };
-        st.report = st.shoot(v);
+        let (report, plan) = st.shoot(v);
+        st.report = report;
         st.s = st.report.equivalence_factor;
+        st.plan = plan;
         st
     }
 
@@ -188,7 +205,14 @@ impl EcmsStrategy {
         let k = self.k;
         debug_assert_eq!(d.t_s, self.controls.demands[k].t_s);
         self.k += 1;
-        let c = self.choose(v, k, soc, &self.state, self.s);
+        let planned = match self.plan.get(k) {
+            Some(p) if !self.off_plan && p.soc.to_bits() == soc.to_bits() => Some(p.choice),
+            _ => None,
+        };
+        let c = planned.unwrap_or_else(|| {
+            self.off_plan = true;
+            self.choose(v, k, soc, &self.state, self.s)
+        });
         if c.gear != self.state.gear {
             self.shifts.push(Shift {
                 t_s: d.t_s,
@@ -208,6 +232,16 @@ impl EcmsStrategy {
 
     /// One run of the cycle at equivalence factor `s` (no trace).
     pub fn run(&self, v: &Vehicle, s: f64) -> (Run, usize) {
+        self.run_recorded(v, s, None)
+    }
+
+    /// [`EcmsStrategy::run`], each step's SoC and choice pushed to `plan`.
+    fn run_recorded(
+        &self,
+        v: &Vehicle,
+        s: f64,
+        mut plan: Option<&mut Vec<Planned>>,
+    ) -> (Run, usize) {
         let b = v.battery.as_ref().expect("hybrid");
         let mut soc = b.soc_initial;
         let mut state = State::initial();
@@ -215,6 +249,9 @@ impl EcmsStrategy {
         for k in 0..self.controls.n_steps() {
             let d = &self.controls.demands[k];
             let c = self.choose(v, k, soc, &state, s);
+            if let Some(plan) = plan.as_deref_mut() {
+                plan.push(Planned { soc, choice: c });
+            }
             fallbacks += c.fallback as usize;
             state.advance(c.gear, c.on, d.t_s);
             fuel += c.point.fuel_gps * d.h_s;
@@ -232,14 +269,30 @@ impl EcmsStrategy {
         )
     }
 
-    /// The shooting on the equivalence factor (see the module docs).
-    fn shoot(&self, v: &Vehicle) -> EcmsReport {
+    /// The shooting on the equivalence factor (see the module docs), and
+    /// the steps of its run at the factor found.
+    fn shoot(&self, v: &Vehicle) -> (EcmsReport, Vec<Planned>) {
+        let mut plans: Vec<(f64, Vec<Planned>)> = Vec::new();
+        let report = self.shoot_recorded(v, &mut plans);
+        let plan = plans
+            .into_iter()
+            .find(|(s, _)| s.to_bits() == report.equivalence_factor.to_bits())
+            .map_or_else(Vec::new, |(_, plan)| plan);
+        (report, plan)
+    }
+
+    /// The shooting; every run's steps pushed to `plans` with its factor.
+    fn shoot_recorded(&self, v: &Vehicle, plans: &mut Vec<(f64, Vec<Planned>)>) -> EcmsReport {
         let p = &self.params;
         let tol = p.soc_tolerance;
         let mut runs = 0;
+        let n_steps = self.controls.n_steps();
         let mut eval = |s: f64| {
             runs += 1;
-            self.run(v, s)
+            let mut plan = Vec::with_capacity(n_steps);
+            let r = self.run_recorded(v, s, Some(&mut plan));
+            plans.push((s, plan));
+            r
         };
         let finish = |best: (Run, usize), lo: Option<Run>, hi: Option<Run>, runs: usize| {
             let bracket = lo.zip(hi).map(|(a, b)| [a, b]);
