@@ -530,24 +530,8 @@ impl ControlSet {
         }
         let (fuel_slice, eff_slice) = (&s.fuel_slice, &s.eff_slice);
         let (fuel_map, eff_map) = (&e.fuel_map, &m.efficiency_map);
-        // The points go to `raw` in candidate order; while they come sorted
-        // by power (the usual case: decreasing engine torque), the lower hull
-        // of `lower_hull` is built as they come, in `hull[..n]`.
-        let np = t.len();
-        let zero = Point {
-            t: 0.0,
-            fuel_gps: 0.0,
-            p_e_kw: 0.0,
-        };
-        s.points.clear();
-        s.points.resize(np, zero);
-        s.hull.clear();
-        s.hull.resize(np, zero);
-        let (raw, hull) = (&mut s.points[..], &mut s.hull[..]);
-        let (mut n, mut sorted) = (0usize, true);
-        // The power of the previous point, and of the last one the chain took.
-        let (mut prev_p, mut last_p) = (f64::NAN, f64::NAN);
-        for (i, (&te, slot)) in t.iter().zip(raw.iter_mut()).enumerate() {
+        let mut hull = HullBuilder::new(&mut s.points, &mut s.hull);
+        for &te in t.iter() {
             let tf = te.clamp(f_first, f_last);
             while kf > 0 && f_axis[kf] > tf {
                 kf -= 1;
@@ -578,39 +562,13 @@ impl ControlSet {
             } else {
                 0.0
             };
-            let p = Point {
+            hull.push(Point {
                 t: te,
                 fuel_gps: fuel,
                 p_e_kw: p_e,
-            };
-            *slot = p;
-            if i > 0 && p_e < prev_p {
-                sorted = false;
-            }
-            prev_p = p_e;
-            // `lower_hull`'s dedup (equal powers: the first stays) and chain.
-            if sorted && (i == 0 || p_e != last_p) {
-                last_p = p_e;
-                while n >= 2 {
-                    let (a, b) = (hull[n - 2], hull[n - 1]);
-                    let cross = (b.p_e_kw - a.p_e_kw) * (p.fuel_gps - a.fuel_gps)
-                        - (b.fuel_gps - a.fuel_gps) * (p.p_e_kw - a.p_e_kw);
-                    if cross <= 0.0 {
-                        n -= 1;
-                    } else {
-                        break;
-                    }
-                }
-                hull[n] = p;
-                n += 1;
-            }
+            });
         }
-        if sorted {
-            std::mem::swap(&mut s.points, &mut s.hull);
-            s.points.truncate(n);
-        } else {
-            lower_hull(&mut s.points);
-        }
+        hull.finish();
         simplify_hull(&mut s.points, self.resolution.hull_tolerance_gps);
     }
 }
@@ -692,6 +650,67 @@ impl Slice {
         let y = map.y_axis().values();
         let z = self.value(map, k);
         (z, (self.value(map, k + 1) - z) / (y[k + 1] - y[k]))
+    }
+}
+
+/// [`lower_hull`] of points pushed one by one, built as they come while they
+/// come sorted by power (the usual case: decreasing engine torque), and by
+/// [`lower_hull`] itself otherwise.
+struct HullBuilder<'a> {
+    raw: &'a mut Vec<Point>,
+    hull: &'a mut Vec<Point>,
+    sorted: bool,
+    /// The power of the last point the chain took (equal powers are dropped,
+    /// the first staying, as in [`lower_hull`]).
+    last_p: f64,
+}
+
+impl<'a> HullBuilder<'a> {
+    fn new(raw: &'a mut Vec<Point>, hull: &'a mut Vec<Point>) -> Self {
+        raw.clear();
+        hull.clear();
+        HullBuilder {
+            raw,
+            hull,
+            sorted: true,
+            last_p: f64::NAN,
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, p: Point) {
+        if let Some(q) = self.raw.last() {
+            if p.p_e_kw < q.p_e_kw {
+                self.sorted = false;
+            }
+            self.raw.push(p);
+            if !self.sorted || p.p_e_kw == self.last_p {
+                return;
+            }
+        } else {
+            self.raw.push(p);
+        }
+        self.last_p = p.p_e_kw;
+        let h = &mut *self.hull;
+        while let [.., a, b] = h[..] {
+            let cross = (b.p_e_kw - a.p_e_kw) * (p.fuel_gps - a.fuel_gps)
+                - (b.fuel_gps - a.fuel_gps) * (p.p_e_kw - a.p_e_kw);
+            if cross <= 0.0 {
+                h.pop();
+            } else {
+                break;
+            }
+        }
+        h.push(p);
+    }
+
+    /// Leaves the hull, sorted by power, where the points were pushed.
+    fn finish(self) {
+        if self.sorted {
+            std::mem::swap(self.raw, self.hull);
+        } else {
+            lower_hull(self.raw);
+        }
     }
 }
 
