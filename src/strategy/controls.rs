@@ -414,50 +414,60 @@ impl ControlSet {
         let em_list = &mut s.em_torques;
         em_list.clear();
         if em {
-            // Decreasing engine torque as the machine torque rises.
-            em_list.extend(
-                m_axis
-                    .iter()
-                    .map(|&tm| op.engine_for_em_torque(tm))
-                    .filter(|&x| x > lo && x < hi),
-            );
+            // Decreasing engine torque as the machine torque rises: every
+            // step of `engine_for_em_torque` is monotonic (also as computed),
+            // so the breakpoints inside (lo, hi) are a range of the axis.
+            let g = |tm: f64| op.engine_for_em_torque(tm);
+            if op.torque_ratio > 0.0 {
+                let j0 = m_axis.partition_point(|&tm| g(tm) >= hi);
+                let j1 = m_axis.partition_point(|&tm| g(tm) > lo).max(j0);
+                em_list.extend(m_axis[j0..j1].iter().map(|&tm| g(tm)));
+            } else {
+                em_list.extend(m_axis.iter().map(|&tm| g(tm)).filter(|&x| x > lo && x < hi));
+            }
         }
+        // The specials in [lo, hi] merged into the machine's candidates, then
+        // the fuel breakpoints in [lo, hi] into those, in decreasing order; a
+        // torque within 1e-9 of the last one taken is dropped.
+        let others = &mut s.merged;
+        others.clear();
+        let mut i_m = 0;
+        for &x in specials.iter().filter(|&&x| x >= lo && x <= hi) {
+            while i_m < em_list.len() && em_list[i_m] > x {
+                others.push(em_list[i_m]);
+                i_m += 1;
+            }
+            others.push(x);
+        }
+        others.extend_from_slice(&em_list[i_m..]);
+        let fuel_bps =
+            &f_axis[f_axis.partition_point(|&y| y < lo)..f_axis.partition_point(|&y| y <= hi)];
         let t = &mut s.torques;
         t.clear();
-        // The fuel breakpoints above `hi` are never candidates: start below.
-        let (mut i_sp, mut i_f, mut i_m) = (0usize, f_axis.partition_point(|&y| y <= hi), 0usize);
-        loop {
-            let a = if i_sp < 4 {
-                specials[i_sp]
-            } else {
-                f64::NEG_INFINITY
-            };
-            let b = if i_f > 0 {
-                f_axis[i_f - 1]
-            } else {
-                f64::NEG_INFINITY
-            };
-            let c = if i_m < em_list.len() {
-                em_list[i_m]
-            } else {
-                f64::NEG_INFINITY
-            };
-            let x = if a >= b && a >= c {
-                i_sp += 1;
-                a
-            } else if b >= c {
-                i_f -= 1;
-                b
-            } else {
-                i_m += 1;
-                c
-            };
-            if x < lo {
-                break;
-            }
-            if x <= hi && t.last().map_or(true, |&last: &f64| last - x > 1e-9) {
+        t.reserve(fuel_bps.len() + others.len());
+        let mut last = f64::INFINITY;
+        let mut take = |x: f64| {
+            if last - x > 1e-9 {
                 t.push(x);
+                last = x;
             }
+        };
+        let (mut i_f, mut i_o) = (fuel_bps.len(), 0usize);
+        while i_f > 0 && i_o < others.len() {
+            let (x, y) = (fuel_bps[i_f - 1], others[i_o]);
+            if x >= y {
+                take(x);
+                i_f -= 1;
+            } else {
+                take(y);
+                i_o += 1;
+            }
+        }
+        for &x in fuel_bps[..i_f].iter().rev() {
+            take(x);
+        }
+        for &y in &others[i_o..] {
+            take(y);
         }
         let sub = self.resolution.torque_subdivisions.max(1);
         let fuel_factor = 1.0 + e.loss_factor;
@@ -577,6 +587,7 @@ impl ControlSet {
 struct Scratch {
     torques: Vec<f64>,
     em_torques: Vec<f64>,
+    merged: Vec<f64>,
     /// The candidates of a gear (then its hull), and the hull as it is built.
     points: Vec<Point>,
     hull: Vec<Point>,
