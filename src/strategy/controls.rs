@@ -540,6 +540,7 @@ impl ControlSet {
         }
         let (fuel_slice, eff_slice) = (&s.fuel_slice, &s.eff_slice);
         let (fuel_map, eff_map) = (&e.fuel_map, &m.efficiency_map);
+        let m_inner = &m_axis[1..nm - 1];
         let mut hull = HullBuilder::new(&mut s.points, &mut s.hull);
         for &te in t.iter() {
             let tf = te.clamp(f_first, f_last);
@@ -555,10 +556,11 @@ impl ControlSet {
                     0.0
                 } else {
                     let tc = t_m.clamp(m_first, m_last);
-                    while km + 2 < nm && m_axis[km + 1] <= tc {
+                    // `m_inner[i]` is breakpoint `i + 1`.
+                    while km < m_inner.len() && m_inner[km] <= tc {
                         km += 1;
                     }
-                    while km > 0 && m_axis[km] > tc {
+                    while km > 0 && m_inner[km - 1] > tc {
                         km -= 1;
                     }
                     let (z, slope) = eff_slice.interval(eff_map, km);
@@ -604,10 +606,12 @@ struct Slice {
     /// Row of the first axis and weight of the next row.
     row: usize,
     weight: f64,
-    /// Intervals `first..first + slope.len()`; `z` has one value more.
+    /// The values at breakpoints `first..`, and of intervals
+    /// `first..first + intervals.len()` the value at the lower breakpoint
+    /// and the slope.
     first: usize,
     z: Vec<f64>,
-    slope: Vec<f64>,
+    intervals: Vec<(f64, f64)>,
 }
 
 impl Slice {
@@ -627,15 +631,15 @@ impl Slice {
             let (a, b) = (map.at(row, j), map.at(row + 1, j));
             *z = a + w * (b - a);
         }
-        self.slope.clear();
-        self.slope.resize(y.len() - 1, 0.0);
-        for ((s, z), y) in self
-            .slope
+        self.intervals.clear();
+        self.intervals.resize(y.len() - 1, (0.0, 0.0));
+        for ((iv, z), y) in self
+            .intervals
             .iter_mut()
             .zip(self.z.windows(2))
             .zip(y.windows(2))
         {
-            *s = (z[1] - z[0]) / (y[1] - y[0]);
+            *iv = (z[0], (z[1] - z[0]) / (y[1] - y[0]));
         }
     }
 
@@ -648,9 +652,10 @@ impl Slice {
     /// Interval `k` of the slice: its value at breakpoint `k` and its slope.
     #[inline(always)]
     fn interval(&self, map: &Map2, k: usize) -> (f64, f64) {
-        match k.checked_sub(self.first) {
-            Some(i) if i < self.slope.len() => (self.z[i], self.slope[i]),
-            _ => self.outside(map, k),
+        // Below `first` the index wraps round to far beyond the end.
+        match self.intervals.get(k.wrapping_sub(self.first)) {
+            Some(&iv) => iv,
+            None => self.outside(map, k),
         }
     }
 
