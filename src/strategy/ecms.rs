@@ -36,7 +36,10 @@
 //!
 //! The shooting runs and the final trace make the same choices from the same
 //! points: the final trace, through `simulate::powertrain::evaluate`, ends at
-//! the SoC the shooting found.
+//! the SoC the shooting found. So the trace replays the choices of the
+//! shooting run at its factor while the trace's SoC is that run's bit for bit
+//! (on every shipped hybrid and cycle: every step), and chooses again from
+//! the first step where it is not.
 
 use serde::Serialize;
 
