@@ -185,7 +185,7 @@ impl ControlSet {
             (StepKind::Braking, true) => {
                 let op = GearOp::new(v, m, d, g, group.em_gear).expect("an overrun gear");
                 let t_drag = v.engine.torque_motoring_nm(op.ice_speed_rpm);
-                op.decision_with(v, t_drag, p.t, true)
+                op.decision_with(t_drag, p.t, true)
             }
             (StepKind::Traction, false) => {
                 ev_in_gear(v, m, d, group.em_gear).expect("an EV gear").0
@@ -193,9 +193,9 @@ impl ControlSet {
             (StepKind::Traction, true) => {
                 let op = GearOp::new(v, m, d, g, group.em_gear).expect("an engine gear");
                 if group.demand_met {
-                    op.decision(v, p.t, true)
+                    op.decision(p.t, true)
                 } else {
-                    op.full_load_decision(v)
+                    op.full_load_decision()
                 }
             }
         }

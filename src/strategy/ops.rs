@@ -261,7 +261,7 @@ pub fn overrun(
     } else {
         fit_charge(m, op.em_speed_rpm, t_m, window).unwrap_or(0.0)
     };
-    Some(op.decision_with(v, t_drag, t_m, true))
+    Some(op.decision_with(t_drag, t_m, true))
 }
 
 /// The machine in machine gear `em_gear` (0 = none) at one step's wheel
@@ -646,19 +646,19 @@ impl GearOp {
     }
 
     /// The decision for engine torque `t_e`, the machine taking the rest.
-    pub fn decision(&self, v: &Vehicle, t_e: f64, demand_met: bool) -> Decision {
-        self.decision_with(v, t_e, self.em_torque_for(t_e), demand_met)
+    pub fn decision(&self, t_e: f64, demand_met: bool) -> Decision {
+        self.decision_with(t_e, self.em_torque_for(t_e), demand_met)
     }
 
     /// The best-effort decision: engine at full load, machine at its maximum.
-    pub fn full_load_decision(&self, v: &Vehicle) -> Decision {
-        self.decision_with(v, self.t_max, self.em_t_max, false)
+    pub fn full_load_decision(&self) -> Decision {
+        self.decision_with(self.t_max, self.em_t_max, false)
     }
 
     /// The decision for engine torque `t_e` and machine torque `t_m`, with the
     /// mesh and clutch-slip losses booked as drivetrain loss. The friction
     /// brakes take any wheel torque beyond the demand (overrun braking).
-    pub fn decision_with(&self, v: &Vehicle, t_e: f64, t_m: f64, demand_met: bool) -> Decision {
+    pub fn decision_with(&self, t_e: f64, t_m: f64, demand_met: bool) -> Decision {
         let w_e = rpm_to_radps(self.ice_speed_rpm);
         let (n_m, t_m) = if self.em_gear != 0 {
             (self.em_speed_rpm, t_m)
@@ -707,7 +707,8 @@ impl GearOp {
             friction_brake_torque_nm: friction,
             drivetrain_loss_kw: loss,
             accessory_power_kw: self.t_acc * w_e / 1000.0,
-            ice_at_full_load: t_e >= v.engine.torque_max_nm(self.ice_speed_rpm) - 1e-9,
+            // `t_max` is the full-load torque at `ice_speed_rpm`, looked up once.
+            ice_at_full_load: t_e >= self.t_max - 1e-9,
             demand_met,
         }
     }

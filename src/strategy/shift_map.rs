@@ -187,7 +187,7 @@ impl ShiftMapStrategy {
             let w_e = rpm_to_radps(op.ice_speed_rpm);
             let t_target = op.engine_for_wheel(d.wheel_torque_nm) + p_lps * 1000.0 / w_e;
             if let Some((t_e, _)) = op.torque_near(m, t_target, window) {
-                met = Some((g, op.decision(v, t_e, true)));
+                met = Some((g, op.decision(t_e, true)));
                 break;
             }
             let w = op.deliverable_nm();
@@ -202,7 +202,7 @@ impl ShiftMapStrategy {
         match best_effort {
             Some((_, op)) => {
                 self.shift_to(op.gear, d, false);
-                op.full_load_decision(v)
+                op.full_load_decision()
             }
             None => Decision {
                 demand_met: false,

@@ -180,7 +180,7 @@ impl ThesisStrategy {
         // Dwell: keep the current gear if it is still feasible.
         if let Some(k) = (0..n).find(|&k| op(k).gear == dwell_gear) {
             if let Some((t_e, _)) = near_optimum(m, op(k), window) {
-                return op(k).decision(v, t_e, true);
+                return op(k).decision(t_e, true);
             }
         }
         // Otherwise the feasible gear of lowest BSFC at its optimum (the
@@ -204,7 +204,7 @@ impl ThesisStrategy {
         for &k in &order[..n] {
             let o = op(k);
             match near_optimum(m, o, window) {
-                Some((t_e, true)) => return o.decision(v, t_e, true),
+                Some((t_e, true)) => return o.decision(t_e, true),
                 Some((t_e, false)) => {
                     let bsfc = v.engine.bsfc_g_per_kwh(o.ice_speed_rpm, t_e);
                     if best_moved.map_or(true, |(b, j, _)| bsfc < b || (bsfc == b && k < j)) {
@@ -222,8 +222,8 @@ impl ThesisStrategy {
             }
         }
         match (best_moved, best_effort) {
-            (Some((_, k, t_e)), _) => op(k).decision(v, t_e, true),
-            (None, Some((_, k))) => op(k).full_load_decision(v),
+            (Some((_, k, t_e)), _) => op(k).decision(t_e, true),
+            (None, Some((_, k))) => op(k).full_load_decision(),
             // Not even 1st gear can turn the engine: nothing can drive.
             (None, None) => Decision {
                 demand_met: false,
