@@ -12,9 +12,10 @@ data/sources/components (see data/sources/PROVENANCE_layouts.md).
     the rated power P_RATED_W / omega.
 Run from the repository root: python3 data/tools/make_layout_vehicles.py
 """
-import csv
 import math
 from pathlib import Path
+
+from csv_tables import rows, write
 
 SRC = Path("data/sources/components")
 DEF = Path("data/vehicles/default")
@@ -23,19 +24,6 @@ OUT = Path("data/vehicles/hybrids")
 SPEED_SCALE = 1.7     # 10 401 rpm -> 17 682 rpm: belt ratio 2.7 x 6500 rpm engine
 TORQUE_SCALE = 0.35   # 160 N m -> 56 N m peak
 P_RATED_W = 12000.0   # 12 kW BSG rating
-
-
-def rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def write(path, header, data):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(data)
 
 
 def g(x):

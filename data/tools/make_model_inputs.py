@@ -7,24 +7,12 @@ every name). No value is altered except where stated:
   * camry closed-throttle torque is linearly interpolated onto the WOT speeds.
 Run from the repository root: python3 data/tools/make_model_inputs.py
 """
-import csv
 from pathlib import Path
+
+from csv_tables import rows, write
 
 SRC = Path("data/sources")
 OUT = Path("data/vehicles")
-
-
-def rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def write(path, header, data):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(data)
 
 
 def interp(x, xs, ys):
