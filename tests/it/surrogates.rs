@@ -59,20 +59,6 @@ fn fit_pipeline(dir: &Path, model: &str) -> PathBuf {
     )
 }
 
-fn fit(db: &Path, features: &Path, pipeline: &Path, out: &Path) -> String {
-    ok(&ptverify(&[
-        "fit",
-        "--database",
-        s(db),
-        "--features",
-        s(features),
-        "--pipeline",
-        s(pipeline),
-        "--out",
-        s(out),
-    ]))
-}
-
 #[test]
 fn best_chooses_the_forest_on_a_nonlinear_function_by_held_out_run_error() {
     let dir = tempfile::tempdir().unwrap();
@@ -80,7 +66,7 @@ fn best_chooses_the_forest_on_a_nonlinear_function_by_held_out_run_error() {
     let features = features_file(dir.path(), &["ice_torque_nm"]);
     let p = fit_pipeline(dir.path(), "best");
     let out = dir.path().join("best/model.json");
-    let stdout = fit(&db, &features, &p, &out);
+    let stdout = fit_model(&db, &features, &out, &["--pipeline", s(&p)]);
     assert!(stdout.contains("lowest, chosen"), "{stdout}");
     let m = json(&out);
     let cv = m["cv_errors"].as_object().unwrap();
@@ -99,16 +85,7 @@ fn best_chooses_the_forest_on_a_nonlinear_function_by_held_out_run_error() {
     assert!(mse("forest") < 0.5 * mse("willans"), "{cv:?}");
     assert!(mse("willans") < mse("mlr"), "{cv:?}");
     // The lowest one is the one fitted, and the record says why.
-    let lowest = cv
-        .iter()
-        .min_by(|a, b| {
-            a.1["mse_mean"]
-                .as_f64()
-                .partial_cmp(&b.1["mse_mean"].as_f64())
-                .unwrap()
-        })
-        .unwrap()
-        .0;
+    let lowest = lowest_cv_error(&cv).0;
     assert_eq!(m["model"], lowest.as_str());
     assert_eq!(m["fit"]["model"], "best");
     assert!(m["forest"].is_object() && m["held_out"]["mse_mean"] == cv["forest"]["mse_mean"]);
@@ -120,7 +97,8 @@ fn best_chooses_the_forest_on_a_nonlinear_function_by_held_out_run_error() {
 
     // A single kind records every kind's error beside its own.
     let out_mlr = dir.path().join("mlr/model.json");
-    fit(&db, &features, &fit_pipeline(dir.path(), "mlr"), &out_mlr);
+    let mlr = fit_pipeline(dir.path(), "mlr");
+    fit_model(&db, &features, &out_mlr, &["--pipeline", s(&mlr)]);
     let m2 = json(&out_mlr);
     assert_eq!(m2["model"], "mlr");
     assert_eq!(m2["cv_errors"], m["cv_errors"]);
@@ -135,8 +113,8 @@ fn a_forest_model_json_round_trips_and_is_deterministic() {
     let p = fit_pipeline(dir.path(), "forest");
     let a = dir.path().join("a/model.json");
     let b = dir.path().join("b/model.json");
-    fit(&db, &features, &p, &a);
-    fit(&db, &features, &p, &b);
+    fit_model(&db, &features, &a, &["--pipeline", s(&p)]);
+    fit_model(&db, &features, &b, &["--pipeline", s(&p)]);
     assert_eq!(fs::read(&a).unwrap(), fs::read(&b).unwrap(), "same seed");
     // One type writes and reads it: read back, a forest's model.json writes
     // the same JSON.
@@ -198,7 +176,7 @@ fn a_forest_model_json_round_trips_and_is_deterministic() {
         &["ice_torque_nm"],
         &format!("[fit]\nmodel = \"forest\"\nseed = 4\nbootstrap_resamples = 10\n\n{SMALL_FOREST}"),
     );
-    fit(&db, &features, &p2, &c);
+    fit_model(&db, &features, &c, &["--pipeline", s(&p2)]);
     let (other, _) = Model::read(&c).unwrap();
     assert_ne!(estimate(&other, &data).unwrap(), est);
 }
@@ -210,7 +188,7 @@ fn rank_judges_a_candidate_with_a_forest_and_its_intervals() {
     let features = features_file(dir.path(), &["ice_torque_nm"]);
     let p = fit_pipeline(dir.path(), "forest");
     let model = dir.path().join("model.json");
-    fit(&db, &features, &p, &model);
+    fit_model(&db, &features, &model, &["--pipeline", s(&p)]);
     let out = dir.path().join("rank");
     ok(&ptverify(&[
         "rank",
@@ -245,17 +223,7 @@ fn a_malformed_fit_model_names_the_key_and_the_allowed_values() {
     let p = pipeline_file(dir.path(), &["ice_torque_nm"], "[fit]\nmodel = \"gbm\"\n");
     let out = dir.path().join("model.json");
     fails(
-        &ptverify(&[
-            "fit",
-            "--database",
-            s(&db),
-            "--features",
-            s(&features),
-            "--pipeline",
-            s(&p),
-            "--out",
-            s(&out),
-        ]),
+        &fit_command(&db, &features, &out, &["--pipeline", s(&p)]),
         &[
             "[fit] model",
             "`gbm`",
@@ -266,17 +234,7 @@ fn a_malformed_fit_model_names_the_key_and_the_allowed_values() {
     assert!(!out.exists());
     let p = pipeline_file(dir.path(), &["ice_torque_nm"], "[fit.forest]\ntrees = 0\n");
     fails(
-        &ptverify(&[
-            "fit",
-            "--database",
-            s(&db),
-            "--features",
-            s(&features),
-            "--pipeline",
-            s(&p),
-            "--out",
-            s(&out),
-        ]),
+        &fit_command(&db, &features, &out, &["--pipeline", s(&p)]),
         &["[fit.forest]", "trees = 0"],
     );
 }

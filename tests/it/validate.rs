@@ -5,7 +5,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use crate::support::ranking::{fails, json, ok, ptverify, s};
+use crate::support::ranking::{fails, json, lowest_cv_error, ok, ptverify, s};
 use ptverify::cycle::Cycle;
 use ptverify::io::frame::{f64_column, read_parquet, str_column};
 use ptverify::metrics::{kendall_tau_b, spearman};
@@ -274,15 +274,7 @@ fn every_surrogate_kind_validates_and_the_report_draws_validation_and_sobol() {
     // best compares the three kinds on the same folds and takes the lowest.
     let cv = sur("best")["cv_errors"].as_object().unwrap().clone();
     assert_eq!(cv.keys().collect::<Vec<_>>(), ["forest", "mlr", "willans"]);
-    let lowest = cv
-        .iter()
-        .min_by(|a, b| {
-            a.1["mse_mean"]
-                .as_f64()
-                .partial_cmp(&b.1["mse_mean"].as_f64())
-                .unwrap()
-        })
-        .unwrap();
+    let lowest = lowest_cv_error(&cv);
     assert_eq!(sur("best")["kind"], lowest.0.as_str());
     assert_eq!(sur("best")["cv_mse"], lowest.1["mse_mean"]);
     assert_eq!(cv["forest"]["mse_mean"], sur("forest")["cv_mse"]);

@@ -49,8 +49,8 @@ pub fn fails(o: &Output, needles: &[&str]) -> String {
 }
 
 /// `ptverify fit --database DB --features F --out MODEL` and any `extra`
-/// arguments: the model the ranking tests start from. Returns its stdout.
-pub fn fit_model(db: &Path, features: &Path, model: &Path, extra: &[&str]) -> String {
+/// arguments, run: the model the ranking tests start from.
+pub fn fit_command(db: &Path, features: &Path, model: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "fit",
         "--database",
@@ -61,7 +61,27 @@ pub fn fit_model(db: &Path, features: &Path, model: &Path, extra: &[&str]) -> St
         s(model),
     ];
     args.extend_from_slice(extra);
-    ok(&ptverify(&args))
+    ptverify(&args)
+}
+
+/// [`fit_command`], which must succeed: its stdout.
+pub fn fit_model(db: &Path, features: &Path, model: &Path, extra: &[&str]) -> String {
+    ok(&fit_command(db, features, model, extra))
+}
+
+/// The model kind of lowest held-out error in a `cv_errors` record, with
+/// its record.
+pub fn lowest_cv_error(
+    cv: &serde_json::Map<String, serde_json::Value>,
+) -> (&String, &serde_json::Value) {
+    cv.iter()
+        .min_by(|a, b| {
+            a.1["mse_mean"]
+                .as_f64()
+                .partial_cmp(&b.1["mse_mean"].as_f64())
+                .unwrap()
+        })
+        .unwrap()
 }
 
 pub fn s(p: &Path) -> &str {
