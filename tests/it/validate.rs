@@ -308,15 +308,20 @@ fn every_surrogate_kind_validates_and_the_report_draws_validation_and_sobol() {
         s(&sdir.join("database")),
         "-q",
     ]));
-    ok(&ptverify(&[
-        "sensitivity",
-        "--database",
-        s(&sdir.join("database")),
-        "--out",
-        s(&sdir.join("sobol.json")),
-        "--resamples",
-        "50",
-    ]));
+    // The stage, run again below: unchanged database and options are up to
+    // date; other options rerun it.
+    let sensitivity = |resamples: &str| {
+        ok(&ptverify(&[
+            "sensitivity",
+            "--database",
+            s(&sdir.join("database")),
+            "--out",
+            s(&sdir.join("sobol.json")),
+            "--resamples",
+            resamples,
+        ]))
+    };
+    sensitivity("50");
     let sj = json(&sdir.join("sobol.json"));
     // One type writes and reads it: read back, it writes the same JSON.
     let (typed, _) = <ptverify::stage::sensitivity::SensitivityFile as ptverify::io::versioned::VersionedFile>::read(&sdir.join("sobol.json")).unwrap();
@@ -333,23 +338,10 @@ fn every_surrogate_kind_validates_and_the_report_draws_validation_and_sobol() {
         .unwrap()
         .iter()
         .any(|q| q["quantity"] == "fuel_l"));
-    // The stage layer: unchanged database and options are up to date; other
-    // options rerun it.
-    let again = |resamples: &str| {
-        ok(&ptverify(&[
-            "sensitivity",
-            "--database",
-            s(&sdir.join("database")),
-            "--out",
-            s(&sdir.join("sobol.json")),
-            "--resamples",
-            resamples,
-        ]))
-    };
-    assert!(again("50").contains("up to date"));
-    assert!(!again("40").contains("up to date"));
+    assert!(sensitivity("50").contains("up to date"));
+    assert!(!sensitivity("40").contains("up to date"));
     assert!(
-        !again("50").contains("up to date"),
+        !sensitivity("50").contains("up to date"),
         "the options changed back"
     );
     assert_eq!(
