@@ -8,7 +8,7 @@
 //! off or its torque is <= 0 (fuel cut-off), and otherwise multiplied by
 //! `1 + loss_factor` (thesis 4.1: 5 % for friction and heat losses).
 
-use crate::powertrain::interp::{Curve, Map2};
+use crate::powertrain::interp::{Curve, Map2, MapSlice};
 use crate::powertrain::thermal::ThermalConfig;
 use crate::units::rpm_to_radps;
 
@@ -174,7 +174,7 @@ impl Engine {
         }
         let (raw, clamped) = self.fuel_map.eval(speed_rpm, torque_nm);
         Fuel {
-            rate_gps: raw.max(0.0) * (1.0 + self.loss_factor),
+            rate_gps: self.fuel_from_map_gps(raw),
             clamped,
         }
     }
@@ -184,9 +184,31 @@ impl Engine {
     pub fn fuel_rate_unloaded(&self, speed_rpm: f64) -> Fuel {
         let (raw, clamped) = self.fuel_map.eval(speed_rpm, 0.0);
         Fuel {
-            rate_gps: raw.max(0.0) * (1.0 + self.loss_factor),
+            rate_gps: self.fuel_from_map_gps(raw),
             clamped,
         }
+    }
+
+    /// The fuel rate from the map's value at a point: never negative, with
+    /// the loss factor. Every reading of the fuel map goes through it.
+    #[inline(always)]
+    fn fuel_from_map_gps(&self, raw_gps: f64) -> f64 {
+        raw_gps.max(0.0) * (1.0 + self.loss_factor)
+    }
+
+    /// The fuel map at one speed as a slice along torque, over its torque
+    /// intervals `first..=last` (into a reused buffer): the way to read many
+    /// torques at one speed (the optimising strategies' candidates).
+    pub fn fuel_curve_at(&self, speed_rpm: f64, first: usize, last: usize, into: &mut MapSlice) {
+        into.cut(&self.fuel_map, speed_rpm, first, last);
+    }
+
+    /// [`Engine::fuel_rate`] of a positive torque read from a slice of
+    /// [`Engine::fuel_curve_at`]: `torque_nm` clamped to the map's torque
+    /// axis, `k` the interval it falls in. Equal to `fuel_rate` to rounding.
+    #[inline(always)]
+    pub fn fuel_rate_on(&self, curve: &MapSlice, k: usize, torque_nm: f64) -> f64 {
+        self.fuel_from_map_gps(curve.value_in(&self.fuel_map, k, torque_nm))
     }
 
     /// BSFC of the map (without the loss factor), g/kWh; infinite at <= 0 power.

@@ -350,6 +350,91 @@ impl Map2 {
     }
 }
 
+/// A 2-D map cut at a fixed first-axis value into a 1-D slice along its
+/// second axis (the same bilinear interpolation), over a range of the
+/// second axis's intervals: the slice's value at each breakpoint and each
+/// interval's slope, each computed once. It is how a map is read many times
+/// at one speed (the optimising strategies' candidates of a gear:
+/// [`crate::powertrain::Engine::fuel_curve_at`],
+/// [`crate::powertrain::Machine::efficiency_curve_at`]); its values equal
+/// [`Map2::eval`]'s at the same point to rounding (the same interpolation,
+/// summed in another order).
+#[derive(Default)]
+pub struct MapSlice {
+    /// Row of the first axis and weight of the next row.
+    row: usize,
+    weight: f64,
+    /// The values at breakpoints `first..`, and of intervals
+    /// `first..first + intervals.len()` the value at the lower breakpoint
+    /// and the slope.
+    first: usize,
+    z: Vec<f64>,
+    intervals: Vec<(f64, f64)>,
+}
+
+impl MapSlice {
+    /// The slice of `map` at `x` over intervals `first..=last`.
+    pub fn cut(&mut self, map: &Map2, x: f64, first: usize, last: usize) {
+        let at = map.x_axis().locate(x);
+        let (row, w) = (at.index, at.weight);
+        self.row = row;
+        self.weight = w;
+        self.first = first;
+        // Plain loops over pre-sized buffers (the map's fields stay in
+        // registers; an `extend` through a closure reloads them per value).
+        let y = &map.y_axis().values()[first..last + 2];
+        self.z.clear();
+        self.z.resize(y.len(), 0.0);
+        for (j, z) in (first..).zip(self.z.iter_mut()) {
+            let (a, b) = (map.at(row, j), map.at(row + 1, j));
+            *z = a + w * (b - a);
+        }
+        self.intervals.clear();
+        self.intervals.resize(y.len() - 1, (0.0, 0.0));
+        for ((iv, z), y) in self
+            .intervals
+            .iter_mut()
+            .zip(self.z.windows(2))
+            .zip(y.windows(2))
+        {
+            *iv = (z[0], (z[1] - z[0]) / (y[1] - y[0]));
+        }
+    }
+
+    #[inline]
+    fn value(&self, map: &Map2, j: usize) -> f64 {
+        let (a, b) = (map.at(self.row, j), map.at(self.row + 1, j));
+        a + self.weight * (b - a)
+    }
+
+    /// Interval `k` of the slice: its value at breakpoint `k` and its slope.
+    #[inline(always)]
+    pub fn interval(&self, map: &Map2, k: usize) -> (f64, f64) {
+        // Below `first` the index wraps round to far beyond the end.
+        match self.intervals.get(k.wrapping_sub(self.first)) {
+            Some(&iv) => iv,
+            None => self.outside(map, k),
+        }
+    }
+
+    /// The slice's value at `y` (already clamped to the axis) in interval `k`
+    /// (the one `y` falls in, or the last one at the axis's end).
+    #[inline(always)]
+    pub fn value_in(&self, map: &Map2, k: usize, y: f64) -> f64 {
+        let (z, slope) = self.interval(map, k);
+        z + (y - map.y_axis().values()[k]) * slope
+    }
+
+    /// An interval outside the range cut (not reached on the shipped maps).
+    #[cold]
+    #[inline(never)]
+    fn outside(&self, map: &Map2, k: usize) -> (f64, f64) {
+        let y = map.y_axis().values();
+        let z = self.value(map, k);
+        (z, (self.value(map, k + 1) - z) / (y[k + 1] - y[k]))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

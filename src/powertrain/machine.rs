@@ -2,7 +2,7 @@
 //! speed x torque (both quadrants). Electrical power at the DC link (thesis
 //! eq. 2.8): `P_e = P_m / eta` when motoring, `P_e = P_m * eta` when generating.
 
-use crate::powertrain::interp::{Curve, Map2};
+use crate::powertrain::interp::{Curve, Map2, MapSlice};
 use crate::units::rpm_to_radps;
 
 #[derive(Debug, Clone)]
@@ -67,13 +67,40 @@ impl Machine {
             };
         }
         let (eta, clamped) = self.efficiency_map.eval(speed_rpm, torque_nm);
-        let eta = eta.clamp(1e-3, 1.0);
-        let power_kw = if p_mech_kw > 0.0 {
-            p_mech_kw / eta
-        } else {
-            p_mech_kw * eta
-        };
-        Electrical { power_kw, clamped }
+        Electrical {
+            power_kw: electrical_from_mechanical_kw(p_mech_kw, eta),
+            clamped,
+        }
+    }
+
+    /// The efficiency map at one speed as a slice along torque, over its
+    /// torque intervals `first..=last` (into a reused buffer).
+    pub fn efficiency_curve_at(
+        &self,
+        speed_rpm: f64,
+        first: usize,
+        last: usize,
+        into: &mut MapSlice,
+    ) {
+        into.cut(&self.efficiency_map, speed_rpm, first, last);
+    }
+
+    /// [`Machine::electrical_power`] of a non-zero mechanical power read from
+    /// a slice of [`Machine::efficiency_curve_at`]: `torque_nm` clamped to
+    /// the map's torque axis, `k` the interval it falls in, `p_mech_kw` the
+    /// shaft power at that torque. Equal to `electrical_power` to rounding.
+    #[inline(always)]
+    pub fn electrical_power_on(
+        &self,
+        curve: &MapSlice,
+        k: usize,
+        torque_nm: f64,
+        p_mech_kw: f64,
+    ) -> f64 {
+        electrical_from_mechanical_kw(
+            p_mech_kw,
+            curve.value_in(&self.efficiency_map, k, torque_nm),
+        )
     }
 
     /// Multiplies the torque axis of the map and both torque limits by `k`:
@@ -84,6 +111,19 @@ impl Machine {
         self.efficiency_map.scale_y(k);
         self.torque_max.scale_y(k);
         self.torque_min.scale_y(k);
+    }
+}
+
+/// Electrical power of a mechanical power at efficiency `eta` (clamped to
+/// [1e-3, 1]): drawn as `p / eta` when motoring, returned as `p * eta` when
+/// generating. The machine's one efficiency rule.
+#[inline(always)]
+fn electrical_from_mechanical_kw(p_mech_kw: f64, eta: f64) -> f64 {
+    let eta = eta.clamp(1e-3, 1.0);
+    if p_mech_kw > 0.0 {
+        p_mech_kw / eta
+    } else {
+        p_mech_kw * eta
     }
 }
 

@@ -31,7 +31,7 @@
 
 use crate::cycle::Cycle;
 use crate::powertrain::demand::demand;
-use crate::powertrain::interp::Map2;
+use crate::powertrain::interp::MapSlice;
 use crate::powertrain::ops::{
     em_gear_at, em_power_window, ev_in_gear, machine_fits, regen_decision, regen_torque_max,
     torque_for_charge_limit, GearOp,
@@ -470,28 +470,8 @@ impl ControlSet {
             take(y);
         }
         let sub = self.resolution.torque_subdivisions.max(1);
-        let fuel_factor = 1.0 + e.loss_factor;
-        // The torque split as multiplications.
-        let c_wheel = op.ratio_e * op.eff_e; // engine torque above t_acc > 0 here
-        let (c_pos, c_neg) = (1.0 / (op.ratio_m * op.eff_m), op.eff_m / op.ratio_m);
         let c_mech = crate::units::rpm_to_radps(op.em_speed_rpm) / 1000.0;
-        let em_torque = |te: f64| {
-            if op.shared_k > 0.0 {
-                // The machine shares the engine's path (P2, P0).
-                crate::powertrain::gearbox::source_torque_for_wheel(
-                    op.t_in - (te - op.t_acc),
-                    op.shared_k,
-                    op.shared_eff,
-                )
-            } else {
-                let x = op.wheel_torque_nm - (te - op.t_acc) * c_wheel;
-                if x > 0.0 {
-                    x * c_pos
-                } else {
-                    x * c_neg
-                }
-            }
-        };
+        let em_torque = |te: f64| op.em_torque_for(te);
         // The interval of each map a torque falls in (the last one for the
         // map's end): the walks below reach the same ones.
         let (f_first, f_last) = (f_axis[0], f_axis[nf - 1]);
@@ -505,21 +485,21 @@ impl ControlSet {
         let m_interval =
             |tm: f64| m_axis[1..nm - 1].partition_point(|&y| y <= tm.clamp(m_first, m_last));
         let mut kf = f_interval(t.first().map_or(hi, |&t0| t0));
-        s.fuel_slice.cut(
-            &e.fuel_map,
+        e.fuel_curve_at(
             op.ice_speed_rpm,
             f_interval(lo).saturating_sub(1),
             kf,
+            &mut s.fuel_slice,
         );
         let mut km = 0usize;
         if em {
             // Machine torque falls as engine torque rises (also as computed).
             let (k0, k1) = (m_interval(em_torque(hi)), m_interval(em_torque(lo)));
-            s.eff_slice.cut(
-                &m.efficiency_map,
+            m.efficiency_curve_at(
                 op.em_speed_rpm,
                 k0.saturating_sub(1),
                 (k1 + 1).min(nm - 2),
+                &mut s.eff_slice,
             );
             km = k0;
         }
@@ -539,7 +519,6 @@ impl ControlSet {
             std::mem::swap(t, tes);
         }
         let (fuel_slice, eff_slice) = (&s.fuel_slice, &s.eff_slice);
-        let (fuel_map, eff_map) = (&e.fuel_map, &m.efficiency_map);
         let m_inner = &m_axis[1..nm - 1];
         let mut hull = HullBuilder::new(&mut s.points, &mut s.hull);
         for &te in t.iter() {
@@ -547,8 +526,7 @@ impl ControlSet {
             while kf > 0 && f_axis[kf] > tf {
                 kf -= 1;
             }
-            let (z, slope) = fuel_slice.interval(fuel_map, kf);
-            let fuel = (z + (tf - f_axis[kf]) * slope).max(0.0) * fuel_factor;
+            let fuel = e.fuel_rate_on(fuel_slice, kf, tf);
             let p_e = if em {
                 let t_m = em_torque(te);
                 let p_mech = t_m * c_mech;
@@ -563,13 +541,7 @@ impl ControlSet {
                     while km > 0 && m_inner[km - 1] > tc {
                         km -= 1;
                     }
-                    let (z, slope) = eff_slice.interval(eff_map, km);
-                    let eta = (z + (tc - m_axis[km]) * slope).clamp(1e-3, 1.0);
-                    if p_mech > 0.0 {
-                        p_mech / eta
-                    } else {
-                        p_mech * eta
-                    }
+                    m.electrical_power_on(eff_slice, km, tc, p_mech)
                 }
             } else {
                 0.0
@@ -593,80 +565,8 @@ struct Scratch {
     /// The candidates of a gear (then its hull), and the hull as it is built.
     points: Vec<Point>,
     hull: Vec<Point>,
-    fuel_slice: Slice,
-    eff_slice: Slice,
-}
-
-/// A 2-D map cut at a fixed first-axis value into a 1-D slice along its
-/// second axis (the same bilinear interpolation), over the intervals a
-/// gear's candidates reach: the slice's value at each breakpoint and each
-/// interval's slope, each computed once.
-#[derive(Default)]
-struct Slice {
-    /// Row of the first axis and weight of the next row.
-    row: usize,
-    weight: f64,
-    /// The values at breakpoints `first..`, and of intervals
-    /// `first..first + intervals.len()` the value at the lower breakpoint
-    /// and the slope.
-    first: usize,
-    z: Vec<f64>,
-    intervals: Vec<(f64, f64)>,
-}
-
-impl Slice {
-    /// The slice of `map` at `x` over intervals `first..=last`.
-    fn cut(&mut self, map: &Map2, x: f64, first: usize, last: usize) {
-        let at = map.x_axis().locate(x);
-        let (row, w) = (at.index, at.weight);
-        self.row = row;
-        self.weight = w;
-        self.first = first;
-        // Plain loops over pre-sized buffers (the map's fields stay in
-        // registers; an `extend` through a closure reloads them per value).
-        let y = &map.y_axis().values()[first..last + 2];
-        self.z.clear();
-        self.z.resize(y.len(), 0.0);
-        for (j, z) in (first..).zip(self.z.iter_mut()) {
-            let (a, b) = (map.at(row, j), map.at(row + 1, j));
-            *z = a + w * (b - a);
-        }
-        self.intervals.clear();
-        self.intervals.resize(y.len() - 1, (0.0, 0.0));
-        for ((iv, z), y) in self
-            .intervals
-            .iter_mut()
-            .zip(self.z.windows(2))
-            .zip(y.windows(2))
-        {
-            *iv = (z[0], (z[1] - z[0]) / (y[1] - y[0]));
-        }
-    }
-
-    #[inline]
-    fn value(&self, map: &Map2, j: usize) -> f64 {
-        let (a, b) = (map.at(self.row, j), map.at(self.row + 1, j));
-        a + self.weight * (b - a)
-    }
-
-    /// Interval `k` of the slice: its value at breakpoint `k` and its slope.
-    #[inline(always)]
-    fn interval(&self, map: &Map2, k: usize) -> (f64, f64) {
-        // Below `first` the index wraps round to far beyond the end.
-        match self.intervals.get(k.wrapping_sub(self.first)) {
-            Some(&iv) => iv,
-            None => self.outside(map, k),
-        }
-    }
-
-    /// An interval outside the range cut (not reached on the shipped maps).
-    #[cold]
-    #[inline(never)]
-    fn outside(&self, map: &Map2, k: usize) -> (f64, f64) {
-        let y = map.y_axis().values();
-        let z = self.value(map, k);
-        (z, (self.value(map, k + 1) - z) / (y[k + 1] - y[k]))
-    }
+    fuel_slice: MapSlice,
+    eff_slice: MapSlice,
 }
 
 /// [`lower_hull`] of points pushed one by one, built as they come while they
@@ -798,6 +698,57 @@ mod tests {
             t: 0.0,
             fuel_gps: f,
             p_e_kw: p,
+        }
+    }
+
+    /// Every engine-on candidate's fuel rate and machine power, as the control
+    /// set computes them over map slices, equal the components' own
+    /// `Engine::fuel_rate` and `GearOp::em_power_kw` (to rounding: the same
+    /// interpolation summed in another order), on every shipped hybrid over
+    /// the WLTC, at the default resolution and a finer one.
+    #[test]
+    fn candidates_equal_the_components_values_on_every_shipped_hybrid() {
+        use crate::cycle::Cycle;
+        use std::path::Path;
+        let cycle = Cycle::load("wltc3b").unwrap();
+        let fine = Resolution {
+            torque_subdivisions: 3,
+            ..Resolution::default()
+        };
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()));
+        for name in ["default", "hev_p2", "hev_p25", "mhev_p0"] {
+            let v = Vehicle::load(Path::new(&format!("data/vehicles/{name}.toml"))).unwrap();
+            let m = v.machine.as_ref().unwrap();
+            for resolution in [Resolution::default(), fine] {
+                let cs = ControlSet::build(&v, &cycle, resolution);
+                let mut checked = 0usize;
+                for k in 0..cs.n_steps() {
+                    if cs.kinds[k] != StepKind::Traction {
+                        continue;
+                    }
+                    for g in 1..=cs.n_gears {
+                        let group = cs.group(k, g, true);
+                        if group.len == 0 || !group.demand_met {
+                            continue;
+                        }
+                        let op = GearOp::new(&v, m, &cs.demands[k], g, group.em_gear).unwrap();
+                        for p in cs.points_of(group) {
+                            let fuel = v.engine.fuel_rate(op.ice_speed_rpm, p.t).rate_gps;
+                            let p_e = op.em_power_kw(m, p.t);
+                            assert!(
+                                close(p.fuel_gps, fuel) && close(p.p_e_kw, p_e),
+                                "{name} step {k} gear {g} engine torque {} N·m: control set \
+                                 ({}, {}) vs components ({fuel}, {p_e})",
+                                p.t,
+                                p.fuel_gps,
+                                p.p_e_kw
+                            );
+                            checked += 1;
+                        }
+                    }
+                }
+                assert!(checked > 1000, "{name}: only {checked} candidates checked");
+            }
         }
     }
 
