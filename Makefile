@@ -101,9 +101,10 @@ sensitivity: build
 	$(BIN) sensitivity --database $(OUT)/camry_sensitivity/database --out $(OUT)/camry_sensitivity/sobol.json
 
 # One self-contained HTML report of everything above (it needs their outputs).
-report: build simulate compare calibrate thesis validate sensitivity
+report: build simulate compare calibrate thesis validate sensitivity fleet
 	$(BIN) report $(OUT)/simulate $(OUT)/compare $(OUT)/calibrate out/thesis \
-	    $(OUT)/fleet_validation $(OUT)/camry_perturbations $(OUT)/camry_sensitivity --out $(OUT)/report.html
+	    $(OUT)/fleet_validation $(OUT)/camry_perturbations $(OUT)/camry_sensitivity \
+	    $(OUT)/epa_fleet --out $(OUT)/report.html
 
 # The criterion benchmarks. `cargo test --release --bench X -- --bench` runs them in
 # criterion's measuring mode with the release artifacts that `make build` and

@@ -595,3 +595,54 @@ fn the_shipped_epa_pipeline_runs_on_a_few_cars() {
     assert!(e.iter().all(|x| x.is_finite()));
     assert!(stdout.contains("hwfet"), "{stdout}");
 }
+
+/// The report draws a fleet run: the whole-test table holds the planted
+/// errors' figures (hwy: 0, 3, -8 % -> median |error| 3.0, 2 of 3 within
+/// 5 %, p90 7.0), and the histogram, power-to-mass and per-phase plots.
+#[test]
+fn the_report_draws_the_fleet_section_from_a_fleet_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let f = fleet(d);
+    let p = pipeline(d, &f, &|t| t);
+    ok(&ptverify(&["fleet", s(&p), "-j", "2"]));
+    let html_path = d.join("report.html");
+    let stdout = ok(&ptverify(&[
+        "report",
+        s(&d.join("out")),
+        "--out",
+        s(&html_path),
+    ]));
+    assert!(stdout.contains("1 fleet"), "{stdout}");
+    let html = fs::read_to_string(&html_path).unwrap();
+    assert!(html.contains("id=\"fleet-0\""), "no fleet section");
+    let row = |cells: &[&str]| {
+        cells
+            .iter()
+            .map(|c| format!("<td>{c}</td>"))
+            .collect::<String>()
+    };
+    let hwy = row(&["hwy", "as written", "3"]);
+    let i = html
+        .find(&hwy)
+        .unwrap_or_else(|| panic!("no hwy row in the fleet table"));
+    let rest = &html[i + hwy.len()..];
+    let cells: Vec<&str> = rest
+        .split("</tr>")
+        .next()
+        .unwrap()
+        .split("<td>")
+        .skip(1)
+        .map(|c| c.trim_end_matches("</td>"))
+        .collect();
+    assert_eq!(cells.len(), 4, "{cells:?}");
+    let median: f64 = cells[0].parse().unwrap();
+    assert!(median.abs() < 0.05, "{cells:?}");
+    assert_eq!(&cells[1..], ["3.0", "67 %", "7.0"], "{cells:?}");
+    for plot in ["fleet-histogram", "fleet-power-to-mass", "fleet-phases"] {
+        assert!(
+            html.contains(&format!("data-plot=\"{plot}\"")),
+            "no {plot} plot"
+        );
+    }
+}
