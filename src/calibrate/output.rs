@@ -4,15 +4,11 @@
 //! is [`super::file::CalibrationFile`].
 
 use std::path::{Component, Path, PathBuf};
-use std::sync::Arc;
-
-use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray};
-use arrow::datatypes::DataType;
 
 use crate::error::{Error, Result};
 use crate::io::atomic::write_bytes;
+use crate::io::columns::Columns;
 use crate::io::csv_table::NumericTable;
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
 use crate::vehicle::Vehicle;
 
 use super::fit::Fit;
@@ -178,39 +174,13 @@ pub fn write_history(path: &Path, params: &ParamsFile, fits: &[(String, &Fit)]) 
             }
         }
     }
-    let mut columns: Vec<(String, DataType)> = vec![
-        ("fit".into(), DataType::Utf8),
-        ("evaluation".into(), DataType::Int64),
-        ("objective".into(), DataType::Float64),
-    ];
-    columns.extend(
-        params
-            .parameter
-            .iter()
-            .map(|p| (p.key.clone(), DataType::Float64)),
-    );
-    let named: Vec<(&str, DataType)> = columns
-        .iter()
-        .map(|(n, t)| (n.as_str(), t.clone()))
-        .collect();
-    let schema = schema_of(&named);
-    let mut arrays: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from(fit_col)),
-        Arc::new(Int64Array::from(index)),
-        Arc::new(Float64Array::from(objective)),
-    ];
-    arrays.extend(
-        values
-            .into_iter()
-            .map(|v| Arc::new(Float64Array::from(v)) as ArrayRef),
-    );
-    let batch = batch_of(&schema, arrays)?;
-    let mut units: Vec<(&str, &str)> = vec![("fit", "-"), ("evaluation", "-"), ("objective", "-")];
-    units.extend(
-        params
-            .parameter
-            .iter()
-            .map(|p| (p.key.as_str(), "as the key")),
-    );
-    write_table(path, &batch, standard_metadata(&units, Vec::new()))
+    let mut table = Columns::new();
+    table
+        .str("fit", "-", fit_col)
+        .i64("evaluation", "-", index)
+        .f64("objective", "-", objective);
+    for (p, v) in params.parameter.iter().zip(values) {
+        table.f64(&p.key, "as the key", v);
+    }
+    table.write(path, Vec::new())
 }

@@ -4,6 +4,7 @@
 //! outputs published together with their manifest (`publish`).
 
 pub mod atomic;
+pub mod columns;
 pub mod csv_table;
 pub mod frame;
 pub mod hash;

@@ -124,13 +124,19 @@ impl Sums {
 /// The plain mean of each column of `x` and of `y`: the shift for [`fold_sums`].
 pub(crate) fn column_means(d: &Design) -> (Vec<f64>, f64) {
     let n = d.n_rows() as f64;
-    let mean = |c: &[f64]| {
-        c.par_chunks(CHUNK)
-            .map(|s| s.iter().sum::<f64>())
-            .sum::<f64>()
-            / n
-    };
+    let mean = |c: &[f64]| chunked_sum(c, |v| v) / n;
     (d.cols.iter().map(|c| mean(c)).collect(), mean(d.y))
+}
+
+/// The sum of `f(v)` over `values`, chunk-wise in parallel and combined in
+/// chunk order, so that it is the same bits for any thread count (rayon's
+/// own `sum` combines partial sums in an order set by work stealing).
+pub(crate) fn chunked_sum(values: &[f64], f: impl Fn(f64) -> f64 + Sync) -> f64 {
+    let parts: Vec<f64> = values
+        .par_chunks(CHUNK)
+        .map(|s| s.iter().map(|&v| f(v)).sum::<f64>())
+        .collect();
+    parts.iter().sum()
 }
 
 /// Sums of the shifted data for each fold `0..k` (`folds[i]` = fold of row i).
@@ -203,6 +209,43 @@ pub(crate) fn sum_except(parts: &[Sums], skip: Option<usize>) -> Sums {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Column means and RMS scales are the same bits on one thread and on
+    /// several (they were summed with rayon's `sum`, whose combining order
+    /// follows work stealing: `select-features` gave other last digits
+    /// from run to run on the same database).
+    #[test]
+    fn chunked_sums_do_not_depend_on_the_thread_count() {
+        let n = 20 * CHUNK + 123;
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 1e3 - 3e2
+        };
+        let values: Vec<f64> = (0..n).map(|_| next()).collect();
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| (chunked_sum(&values, |v| v), chunked_sum(&values, |v| v * v)))
+        };
+        let one = on(1);
+        let sequential: f64 = values.chunks(CHUNK).map(|s| s.iter().sum::<f64>()).sum();
+        assert_eq!(one.0.to_bits(), sequential.to_bits());
+        for threads in [2, 3, 5, 8] {
+            for _ in 0..5 {
+                let t = on(threads);
+                assert_eq!(
+                    (t.0.to_bits(), t.1.to_bits()),
+                    (one.0.to_bits(), one.1.to_bits()),
+                    "{threads} threads"
+                );
+            }
+        }
+    }
 
     #[test]
     fn moments_match_direct_computation_even_with_a_large_mean() {

@@ -43,10 +43,7 @@ pub(crate) fn rms_scales(d: &Design) -> Vec<f64> {
     d.cols
         .iter()
         .map(|c| {
-            let ss: f64 = c
-                .par_chunks(1 << 15)
-                .map(|s| s.iter().map(|v| v * v).sum::<f64>())
-                .sum();
+            let ss = crate::regression::gram::chunked_sum(c, |v| v * v);
             let rms = (ss / n).sqrt();
             if rms > 0.0 {
                 rms

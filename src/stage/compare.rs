@@ -7,8 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int32Array, Int64Array, StringArray};
-use arrow::datatypes::{DataType, Field, Schema};
+use arrow::array::Float64Array;
 use serde_json::{json, Map, Value};
 
 use crate::compare::file::{
@@ -23,8 +22,9 @@ use crate::compare::{
 };
 use crate::cycle::Cycle;
 use crate::error::{Error, Result};
+use crate::io::columns::Columns;
 use crate::io::hash::sha256_hex;
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table, Metadata};
+use crate::io::parquet::{standard_metadata, Metadata};
 use crate::io::versioned::VersionedFile;
 use crate::measured::{load_measured, ChannelMap, Fill, MeasuredData};
 use crate::simulate::procedure::Procedure;
@@ -617,243 +617,108 @@ impl Report<'_> {
 /// step end), `<signal>_sim` and `<signal>_meas`, then `t_sim_s`, `repeat`, `measured`.
 fn write_aligned(path: &Path, report: &Report<'_>) -> Result<()> {
     let c = report.comparison;
-    let names: Vec<(String, String)> = c
-        .signals
-        .iter()
-        .map(|s| (format!("{}_sim", s.name), format!("{}_meas", s.name)))
-        .collect();
-    let mut types: Vec<(&str, DataType)> = vec![("t_s", DataType::Float64)];
-    let mut units: Vec<(&str, &str)> = vec![("t_s", "s")];
-    for ((sim, meas), s) in names.iter().zip(&c.signals) {
-        types.push((sim, DataType::Float64));
-        types.push((meas, DataType::Float64));
-        units.push((sim, &s.unit));
-        units.push((meas, &s.unit));
-    }
-    types.extend([
-        ("t_sim_s", DataType::Float64),
-        ("repeat", DataType::Int32),
-        ("measured", DataType::Utf8),
-    ]);
-    units.extend([("t_sim_s", "s"), ("repeat", "-"), ("measured", "-")]);
-    let schema = schema_of(&types);
-
-    let gather = |f: &dyn Fn(&crate::compare::RepeatComparison) -> Vec<f64>| -> ArrayRef {
-        Arc::new(Float64Array::from(
-            c.repeats.iter().flat_map(f).collect::<Vec<f64>>(),
-        ))
+    let gather = |f: &dyn Fn(&crate::compare::RepeatComparison) -> &[f64]| {
+        c.repeats.iter().flat_map(f).copied().collect::<Vec<f64>>()
     };
-    let mut columns: Vec<ArrayRef> = vec![gather(&|r| r.aligned.t_s.clone())];
-    for k in 0..c.signals.len() {
-        columns.push(gather(&|r| r.aligned.columns[k].0.clone()));
-        columns.push(gather(&|r| r.aligned.columns[k].1.clone()));
+    let mut cols = Columns::new();
+    cols.f64("t_s", "s", gather(&|r| &r.aligned.t_s));
+    for (k, s) in c.signals.iter().enumerate() {
+        cols.f64(
+            &format!("{}_sim", s.name),
+            &s.unit,
+            gather(&|r| &r.aligned.columns[k].0),
+        );
+        cols.f64(
+            &format!("{}_meas", s.name),
+            &s.unit,
+            gather(&|r| &r.aligned.columns[k].1),
+        );
     }
-    columns.push(gather(&|r| r.aligned.t_sim_s.clone()));
+    cols.f64("t_sim_s", "s", gather(&|r| &r.aligned.t_sim_s));
     let mut repeat_index = Vec::new();
     let mut labels = Vec::new();
     for (k, r) in c.repeats.iter().enumerate() {
         repeat_index.extend(std::iter::repeat_n(k as i32, r.window.len));
         labels.extend(std::iter::repeat_n(r.label.as_str(), r.window.len));
     }
-    columns.push(Arc::new(Int32Array::from(repeat_index)));
-    columns.push(Arc::new(StringArray::from(labels)));
-    let batch = batch_of(&schema, columns)?;
-    write_table(path, &batch, report.metadata(&units))
+    cols.i32("repeat", "-", repeat_index);
+    cols.str("measured", "-", labels);
+    cols.write_with_metadata(path, report.metadata(&cols.units()))
 }
 
 /// `metrics.parquet`: one row per (repeat, signal).
 fn write_metrics(path: &Path, report: &Report<'_>) -> Result<()> {
+    use crate::compare::{RepeatComparison, SignalMetrics};
     let c = report.comparison;
-    let rows: Vec<(usize, &crate::compare::RepeatComparison, usize)> = c
+    let rows: Vec<(usize, &RepeatComparison, &SignalMetrics)> = c
         .repeats
         .iter()
         .enumerate()
-        .flat_map(|(k, r)| (0..r.metrics.len()).map(move |i| (k, r, i)))
+        .flat_map(|(k, r)| r.metrics.iter().map(move |m| (k, r, m)))
         .collect();
-    let m = |f: &dyn Fn(&crate::compare::SignalMetrics) -> Option<f64>| -> ArrayRef {
-        Arc::new(Float64Array::from(
-            rows.iter()
-                .map(|(_, r, i)| f(&r.metrics[*i]).filter(|v| v.is_finite()))
-                .collect::<Vec<_>>(),
-        ))
+    let m = |f: &dyn Fn(&SignalMetrics) -> Option<f64>| {
+        rows.iter()
+            .map(|(_, _, x)| f(x).filter(|v| v.is_finite()))
+            .collect::<Vec<_>>()
     };
-    let lag = |f: &dyn Fn(&crate::compare::SignalMetrics) -> Option<i64>| -> ArrayRef {
-        Arc::new(Int64Array::from(
-            rows.iter()
-                .map(|(_, r, i)| f(&r.metrics[*i]))
-                .collect::<Vec<_>>(),
-        ))
+    let lag = |f: &dyn Fn(&SignalMetrics) -> Option<i64>| {
+        rows.iter().map(|(_, _, x)| f(x)).collect::<Vec<_>>()
     };
-    let count = |f: &dyn Fn(&crate::compare::SignalMetrics) -> usize| -> ArrayRef {
-        Arc::new(Int64Array::from(
-            rows.iter()
-                .map(|(_, r, i)| f(&r.metrics[*i]) as i64)
-                .collect::<Vec<_>>(),
-        ))
+    let count = |f: &dyn Fn(&SignalMetrics) -> usize| {
+        rows.iter().map(|(_, _, x)| f(x) as i64).collect::<Vec<_>>()
     };
-    let text = |f: &dyn Fn(usize, &crate::compare::RepeatComparison, usize) -> Option<String>| -> ArrayRef {
-        Arc::new(StringArray::from(
-            rows.iter().map(|(k, r, i)| f(*k, r, *i)).collect::<Vec<_>>(),
-        ))
-    };
-    let signal_of = |r: &crate::compare::RepeatComparison, i: usize| {
+    let signal_of = |x: &SignalMetrics| {
         c.signals
             .iter()
-            .find(|s| s.name == r.metrics[i].signal)
+            .find(|s| s.name == x.signal)
             .expect("metrics follow the signals")
-            .clone()
     };
-    let fields: Vec<(&str, DataType, bool, &str, ArrayRef)> = vec![
-        (
-            "signal",
-            DataType::Utf8,
-            false,
-            "-",
-            text(&|_, r, i| Some(r.metrics[i].signal.clone())),
-        ),
-        ("nccp", DataType::Float64, true, "-", m(&|x| x.nccp)),
-        ("lag_s", DataType::Int64, true, "s", lag(&|x| x.lag_s)),
-        ("pearson", DataType::Float64, true, "-", m(&|x| x.pearson)),
-        (
-            "strength",
-            DataType::Utf8,
-            true,
-            "-",
-            text(&|_, r, i| r.metrics[i].strength.map(str::to_string)),
-        ),
-        (
-            "mre",
-            DataType::Float64,
-            true,
-            "fraction (0.1 = 10 %)",
-            m(&|x| x.mre),
-        ),
-        (
-            "rmse",
-            DataType::Float64,
-            true,
-            "unit of the signal (column `unit`)",
-            m(&|x| x.rmse),
-        ),
-        ("r2", DataType::Float64, true, "-", m(&|x| x.r2)),
-        (
-            "pass",
-            DataType::Boolean,
-            false,
-            "-",
-            Arc::new(BooleanArray::from(
-                rows.iter()
-                    .map(|(_, r, i)| r.metrics[*i].pass)
-                    .collect::<Vec<_>>(),
-            )),
-        ),
-        (
-            "nccp_demeaned",
-            DataType::Float64,
-            true,
-            "-",
-            m(&|x| x.nccp_demeaned),
-        ),
-        (
-            "lag_demeaned_s",
-            DataType::Int64,
-            true,
-            "s",
-            lag(&|x| x.lag_demeaned_s),
-        ),
-        (
-            "nrmse",
-            DataType::Float64,
-            true,
-            "fraction of the measured range",
-            m(&|x| x.nrmse),
-        ),
-        (
-            "mre_used",
-            DataType::Int64,
-            false,
-            "samples",
-            count(&|x| x.mre_used),
-        ),
-        (
-            "mre_skipped",
-            DataType::Int64,
-            false,
-            "samples",
-            count(&|x| x.mre_skipped),
-        ),
-        (
+    let of_signal = "unit of the signal (column `unit`)";
+    let mut cols = Columns::new();
+    cols.str("signal", "-", rows.iter().map(|(_, _, x)| &x.signal))
+        .f64_or_null("nccp", "-", m(&|x| x.nccp))
+        .i64_or_null("lag_s", "s", lag(&|x| x.lag_s))
+        .f64_or_null("pearson", "-", m(&|x| x.pearson))
+        .str_or_null("strength", "-", rows.iter().map(|(_, _, x)| x.strength))
+        .f64_or_null("mre", "fraction (0.1 = 10 %)", m(&|x| x.mre))
+        .f64_or_null("rmse", of_signal, m(&|x| x.rmse))
+        .f64_or_null("r2", "-", m(&|x| x.r2))
+        .bool("pass", "-", rows.iter().map(|(_, _, x)| x.pass))
+        .f64_or_null("nccp_demeaned", "-", m(&|x| x.nccp_demeaned))
+        .i64_or_null("lag_demeaned_s", "s", lag(&|x| x.lag_demeaned_s))
+        .f64_or_null("nrmse", "fraction of the measured range", m(&|x| x.nrmse))
+        .i64("mre_used", "samples", count(&|x| x.mre_used))
+        .i64("mre_skipped", "samples", count(&|x| x.mre_skipped))
+        .push(
             "mre_floor",
-            DataType::Float64,
+            of_signal,
             false,
-            "unit of the signal (column `unit`)",
-            m(&|x| Some(x.mre_floor)),
-        ),
-        ("n", DataType::Int64, false, "samples", count(&|x| x.n)),
-        (
+            Arc::new(Float64Array::from(m(&|x| Some(x.mre_floor)))),
+        )
+        .i64("n", "samples", count(&|x| x.n))
+        .i64(
             "alignment_lag_s",
-            DataType::Int64,
-            false,
             "s",
-            Arc::new(Int64Array::from(
-                rows.iter()
-                    .map(|(_, r, _)| r.window.lag)
-                    .collect::<Vec<_>>(),
-            )),
-        ),
-        (
-            "repeat",
-            DataType::Int32,
-            false,
-            "-",
-            Arc::new(Int32Array::from(
-                rows.iter().map(|(k, _, _)| *k as i32).collect::<Vec<_>>(),
-            )),
-        ),
-        (
-            "measured",
-            DataType::Utf8,
-            false,
-            "-",
-            text(&|_, r, _| Some(r.label.clone())),
-        ),
-        (
-            "unit",
-            DataType::Utf8,
-            false,
-            "-",
-            text(&|_, r, i| Some(signal_of(r, i).unit)),
-        ),
-        (
+            rows.iter().map(|(_, r, _)| r.window.lag),
+        )
+        .i32("repeat", "-", rows.iter().map(|(k, _, _)| *k as i32))
+        .str("measured", "-", rows.iter().map(|(_, r, _)| &r.label))
+        .str("unit", "-", rows.iter().map(|(_, _, x)| &signal_of(x).unit))
+        .str(
             "timing",
-            DataType::Utf8,
-            false,
             "-",
-            text(&|_, r, i| Some(signal_of(r, i).timing.as_str().to_string())),
-        ),
-        (
+            rows.iter().map(|(_, _, x)| signal_of(x).timing.as_str()),
+        )
+        .str_or_null(
             "derived_from",
-            DataType::Utf8,
-            true,
             "-",
-            text(&|_, r, i| signal_of(r, i).derived_from),
-        ),
-        (
+            rows.iter()
+                .map(|(_, _, x)| signal_of(x).derived_from.as_deref()),
+        )
+        .str(
             "notes",
-            DataType::Utf8,
-            false,
             "-",
-            text(&|_, r, i| Some(r.metrics[i].notes.join("; "))),
-        ),
-    ];
-    let schema = Arc::new(Schema::new(
-        fields
-            .iter()
-            .map(|(n, t, nullable, _, _)| Field::new(*n, t.clone(), *nullable))
-            .collect::<Vec<_>>(),
-    ));
-    let units: Vec<(&str, &str)> = fields.iter().map(|(n, _, _, u, _)| (*n, *u)).collect();
-    let columns = fields.iter().map(|f| f.4.clone()).collect();
-    let batch = batch_of(&schema, columns)?;
-    write_table(path, &batch, report.metadata(&units))
+            rows.iter().map(|(_, _, x)| x.notes.join("; ")),
+        );
+    cols.write_with_metadata(path, report.metadata(&cols.units()))
 }

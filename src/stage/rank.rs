@@ -20,17 +20,14 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, StringArray};
-use arrow::datatypes::DataType;
 use serde::{Deserialize, Serialize};
 
 use super::simulate::config_hash as simulation_hash;
 use super::{execute, Fingerprint, Plan, Scope, Stage, Staging};
 use crate::cycle::Cycle;
 use crate::error::{Error, Result};
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
+use crate::io::columns::Columns;
 use crate::io::versioned::VersionedFile;
 use crate::pipeline::{Pipeline, RankCandidate};
 use crate::rank::{
@@ -441,46 +438,24 @@ fn rank(args: &Options, p: Prepared, out: &Staging) -> Result<Ran> {
 }
 
 fn write_table_file(path: &Path, ranked: &[Ranked], hash: &str, model_sha: &str) -> Result<()> {
-    let several = ranked.len() > 1;
-    let mut types: Vec<(&str, DataType)> = Vec::new();
-    let mut columns: Vec<ArrayRef> = Vec::new();
-    if several {
-        types.push(("candidate", DataType::Utf8));
-        columns.push(Arc::new(StringArray::from_iter_values(
+    let mut table = Columns::new();
+    if ranked.len() > 1 {
+        table.str(
+            "candidate",
+            "-",
             ranked
                 .iter()
                 .flat_map(|r| std::iter::repeat_n(r.ranking.name.as_str(), r.t_s.len())),
-        )));
+        );
     }
-    let cat = |f: fn(&Ranked) -> &Vec<f64>| -> ArrayRef {
-        Arc::new(Float64Array::from(
-            ranked
-                .iter()
-                .flat_map(|r| f(r).iter().copied())
-                .collect::<Vec<_>>(),
-        ))
-    };
-    for (name, f) in [
-        ("t_s", (|r: &Ranked| &r.t_s) as fn(&Ranked) -> &Vec<f64>),
-        ("fuel_rate_sim_gps", |r: &Ranked| &r.sim),
-        ("fuel_rate_est_gps", |r: &Ranked| &r.est),
-    ] {
-        types.push((name, DataType::Float64));
-        columns.push(cat(f));
-    }
-    let schema = schema_of(&types);
-    let batch = batch_of(&schema, columns)?;
-    let mut units = vec![
-        ("t_s", "s"),
-        ("fuel_rate_sim_gps", "g/s"),
-        ("fuel_rate_est_gps", "g/s"),
-    ];
-    if several {
-        units.insert(0, ("candidate", "-"));
-    }
+    let cat = |f: fn(&Ranked) -> &Vec<f64>| ranked.iter().flat_map(move |r| f(r).iter().copied());
+    table
+        .f64("t_s", "s", cat(|r| &r.t_s))
+        .f64("fuel_rate_sim_gps", "g/s", cat(|r| &r.sim))
+        .f64("fuel_rate_est_gps", "g/s", cat(|r| &r.est));
     let extra = vec![
         ("config_hash".to_string(), hash.to_string()),
         ("model_sha256".to_string(), model_sha.to_string()),
     ];
-    write_table(path, &batch, standard_metadata(&units, extra))
+    table.write(path, extra)
 }

@@ -6,14 +6,10 @@
 //! one coefficient column per candidate).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-
-use arrow::array::{ArrayRef, Float64Array, UInt64Array};
-use arrow::datatypes::DataType;
 
 use super::{execute, Fingerprint, Plan, Scope, Stage, Staging};
 use crate::error::{Error, Result};
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
+use crate::io::columns::Columns;
 use crate::io::versioned::VersionedFile;
 use crate::pipeline::Pipeline;
 use crate::rank::model::{DatabaseRef, FileRef, LassoSummary};
@@ -199,33 +195,17 @@ fn select(
 }
 
 fn write_path(path: &Path, cv: &LassoCv, hash: &str) -> Result<()> {
-    let mut types: Vec<(&str, DataType)> = vec![
-        ("lambda", DataType::Float64),
-        ("mse", DataType::Float64),
-        ("se", DataType::Float64),
-        ("df", DataType::UInt64),
-        ("intercept", DataType::Float64),
-    ];
-    for n in &cv.names {
-        types.push((n.as_str(), DataType::Float64));
-    }
-    let f64s = |v: Vec<f64>| -> ArrayRef { Arc::new(Float64Array::from(v)) };
-    let mut columns: Vec<ArrayRef> = vec![
-        f64s(cv.lambdas.clone()),
-        f64s(cv.mse.clone()),
-        f64s(cv.se.clone()),
-        Arc::new(UInt64Array::from(
-            cv.df.iter().map(|&d| d as u64).collect::<Vec<_>>(),
-        )),
-        f64s(cv.intercepts.clone()),
-    ];
-    for j in 0..cv.names.len() {
+    let mut table = Columns::new();
+    table
+        .f64("lambda", "-", cv.lambdas.iter().copied())
+        .f64("mse", "-", cv.mse.iter().copied())
+        .f64("se", "-", cv.se.iter().copied())
+        .u64("df", "-", cv.df.iter().map(|&d| d as u64))
+        .f64("intercept", "-", cv.intercepts.iter().copied());
+    for (j, n) in cv.names.iter().enumerate() {
         // `+ 0.0` turns the solver's −0 into 0.
-        columns.push(f64s(cv.coefficients.iter().map(|c| c[j] + 0.0).collect()));
+        table.f64(n, "-", cv.coefficients.iter().map(|c| c[j] + 0.0));
     }
-    let schema = schema_of(&types);
-    let batch = batch_of(&schema, columns)?;
-    let units: Vec<(&str, &str)> = types.iter().map(|(n, _)| (*n, "-")).collect();
     let extra = vec![
         ("config_hash".to_string(), hash.to_string()),
         (
@@ -235,5 +215,5 @@ fn write_path(path: &Path, cv: &LassoCv, hash: &str) -> Result<()> {
                 .to_string(),
         ),
     ];
-    write_table(path, &batch, standard_metadata(&units, extra))
+    table.write(path, extra)
 }

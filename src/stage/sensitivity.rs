@@ -9,16 +9,13 @@
 //! per quantity × factor).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, StringArray};
-use arrow::datatypes::DataType;
 use serde::{Deserialize, Serialize};
 
 use super::{execute, Fingerprint, Plan, Scope, Stage, Staging};
 use crate::error::{Error, Result};
+use crate::io::columns::Columns;
 use crate::io::frame::{f64_column, read_parquet};
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
 use crate::io::versioned::VersionedFile;
 use crate::sensitivity::{sobol_indices, Indices, SobolOptions};
 use crate::sweep::database::{Manifest, MANIFEST_NAME};
@@ -223,38 +220,18 @@ fn write_indices_table(path: &Path, results: &[Indices]) -> Result<()> {
         .iter()
         .flat_map(|r| r.factors.iter().map(move |f| (r.quantity.as_str(), f)))
         .collect();
-    let f64s = |f: &dyn Fn(&crate::sensitivity::FactorIndices) -> f64| -> ArrayRef {
-        Arc::new(Float64Array::from(
-            rows.iter().map(|(_, x)| f(x)).collect::<Vec<_>>(),
-        ))
+    let f64s = |f: &dyn Fn(&crate::sensitivity::FactorIndices) -> f64| {
+        rows.iter().map(|(_, x)| f(x)).collect::<Vec<f64>>()
     };
-    let names = [
-        "quantity",
-        "factor",
-        "first_order",
-        "first_order_lo",
-        "first_order_hi",
-        "total",
-        "total_lo",
-        "total_hi",
-    ];
-    let mut types: Vec<(&str, DataType)> =
-        vec![("quantity", DataType::Utf8), ("factor", DataType::Utf8)];
-    types.extend(names[2..].iter().map(|n| (*n, DataType::Float64)));
-    let columns: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|(q, _)| *q))),
-        Arc::new(StringArray::from_iter_values(
-            rows.iter().map(|(_, f)| f.factor.as_str()),
-        )),
-        f64s(&|f| f.first_order),
-        f64s(&|f| f.first_order_interval[0]),
-        f64s(&|f| f.first_order_interval[1]),
-        f64s(&|f| f.total),
-        f64s(&|f| f.total_interval[0]),
-        f64s(&|f| f.total_interval[1]),
-    ];
-    let schema = schema_of(&types);
-    let batch = batch_of(&schema, columns)?;
-    let units: Vec<(&str, &str)> = names.iter().map(|n| (*n, "-")).collect();
-    write_table(path, &batch, standard_metadata(&units, vec![]))
+    let mut table = Columns::new();
+    table
+        .str("quantity", "-", rows.iter().map(|(q, _)| *q))
+        .str("factor", "-", rows.iter().map(|(_, f)| f.factor.as_str()))
+        .f64("first_order", "-", f64s(&|f| f.first_order))
+        .f64("first_order_lo", "-", f64s(&|f| f.first_order_interval[0]))
+        .f64("first_order_hi", "-", f64s(&|f| f.first_order_interval[1]))
+        .f64("total", "-", f64s(&|f| f.total))
+        .f64("total_lo", "-", f64s(&|f| f.total_interval[0]))
+        .f64("total_hi", "-", f64s(&|f| f.total_interval[1]));
+    table.write(path, vec![])
 }

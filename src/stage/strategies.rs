@@ -6,18 +6,15 @@
 //! part of its output.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 
-use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray};
-use arrow::datatypes::DataType;
 use serde::Serialize;
 
 use super::simulate::input_files_json;
 use super::{execute, Fingerprint, Plan, Scope, Stage, Staging};
 use crate::cycle::Cycle;
 use crate::error::{Error, Result};
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
+use crate::io::columns::Columns;
 use crate::simulate::soc_correction::SOC_CORRECTION;
 use crate::simulate::{simulate_with_report, Summary};
 use crate::strategy::{Report, StrategyConfig};
@@ -151,18 +148,6 @@ pub struct Row {
     pub summary: Summary,
 }
 
-/// Units of the table's columns.
-pub const UNITS: &[(&str, &str)] = &[
-    ("strategy", "-"),
-    ("fuel_l_per_100km", "L/100 km"),
-    ("delta_soc", "-"),
-    ("fuel_l_per_100km_soc_corrected", "L/100 km"),
-    ("gear_shifts", "-"),
-    ("shifts_within_2s", "-"),
-    ("engine_starts", "-"),
-    ("compute_s", "s"),
-];
-
 /// Simulates each of `configs` and returns one row per strategy.
 pub fn strategy_table(v: &Vehicle, cycle: &Cycle, configs: &[StrategyConfig]) -> Result<Vec<Row>> {
     configs
@@ -196,37 +181,22 @@ fn write_rows(
     configs: &[StrategyConfig],
     fingerprint: &str,
 ) -> Result<()> {
-    let schema = schema_of(&[
-        ("strategy", DataType::Utf8),
-        ("fuel_l_per_100km", DataType::Float64),
-        ("delta_soc", DataType::Float64),
-        ("fuel_l_per_100km_soc_corrected", DataType::Float64),
-        ("gear_shifts", DataType::Int64),
-        ("shifts_within_2s", DataType::Int64),
-        ("engine_starts", DataType::Int64),
-        ("compute_s", DataType::Float64),
-    ]);
-    let f = |g: fn(&Row) -> f64| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(g)))
-    };
-    let i = |g: fn(&Row) -> usize| -> ArrayRef {
-        Arc::new(Int64Array::from_iter_values(
-            rows.iter().map(|r| g(r) as i64),
-        ))
-    };
-    let columns: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(
-            rows.iter().map(|r| r.strategy.as_str()),
-        )),
-        f(|r| r.fuel_l_per_100km),
-        f(|r| r.delta_soc),
-        f(|r| r.fuel_l_per_100km_soc_corrected),
-        i(|r| r.gear_shifts),
-        i(|r| r.shifts_within_2s),
-        i(|r| r.engine_starts),
-        f(|r| r.compute_s),
-    ];
-    let batch = batch_of(&schema, columns)?;
+    let f = |g: fn(&Row) -> f64| rows.iter().map(g).collect::<Vec<f64>>();
+    let i = |g: fn(&Row) -> usize| rows.iter().map(|r| g(r) as i64).collect::<Vec<i64>>();
+    let mut table = Columns::new();
+    table
+        .str("strategy", "-", rows.iter().map(|r| r.strategy.as_str()))
+        .f64("fuel_l_per_100km", "L/100 km", f(|r| r.fuel_l_per_100km))
+        .f64("delta_soc", "-", f(|r| r.delta_soc))
+        .f64(
+            "fuel_l_per_100km_soc_corrected",
+            "L/100 km",
+            f(|r| r.fuel_l_per_100km_soc_corrected),
+        )
+        .i64("gear_shifts", "-", i(|r| r.gear_shifts))
+        .i64("shifts_within_2s", "-", i(|r| r.shifts_within_2s))
+        .i64("engine_starts", "-", i(|r| r.engine_starts))
+        .f64("compute_s", "s", f(|r| r.compute_s));
     let reports: Vec<&Report> = rows.iter().filter_map(|r| r.report.as_ref()).collect();
     let extra = vec![
         ("config_hash".to_string(), fingerprint.to_string()),
@@ -249,5 +219,5 @@ fn write_rows(
         ),
         ("soc_correction".to_string(), SOC_CORRECTION.to_string()),
     ];
-    write_table(path, &batch, standard_metadata(UNITS, extra))
+    table.write(path, extra)
 }

@@ -8,11 +8,10 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, StringArray, UInt64Array};
-use arrow::datatypes::DataType;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
+use crate::io::columns::Columns;
 use crate::io::versioned::VersionedFile;
 use crate::pipeline::validate_spec::ModeSpec;
 
@@ -27,15 +26,9 @@ pub const VALIDATION_VERSION: u64 = 1;
 /// Writes `validation.parquet`; `hash` is the configuration hash.
 pub fn write_table_file(path: &Path, v: &Validation, hash: &str) -> Result<()> {
     let rows = &v.rows;
-    let mut names: Vec<String> = Vec::new();
-    let mut types: Vec<DataType> = Vec::new();
-    let mut units: Vec<String> = Vec::new();
-    let mut cols: Vec<ArrayRef> = Vec::new();
+    let mut table = Columns::new();
     let mut push = |name: String, unit: &str, col: ArrayRef| {
-        types.push(col.data_type().clone());
-        names.push(name);
-        units.push(unit.to_string());
-        cols.push(col);
+        table.push(&name, unit, false, col);
     };
     let f64s = |f: &dyn Fn(&ValidationRow) -> f64| -> ArrayRef {
         Arc::new(Float64Array::from(rows.iter().map(f).collect::<Vec<_>>()))
@@ -155,19 +148,11 @@ pub fn write_table_file(path: &Path, v: &Validation, hash: &str) -> Result<()> {
             bools(&|r| r.modes[k].factors_in_domain),
         );
     }
-    let typed: Vec<(&str, DataType)> = names.iter().map(|n| n.as_str()).zip(types).collect();
-    let schema = schema_of(&typed);
-    let batch = batch_of(&schema, cols)?;
-    let unit_pairs: Vec<(&str, &str)> = names
-        .iter()
-        .map(String::as_str)
-        .zip(units.iter().map(String::as_str))
-        .collect();
     let extra = vec![
         ("config_hash".to_string(), hash.to_string()),
         ("fleet_sha256".to_string(), v.fleet_sha256.clone()),
     ];
-    write_table(path, &batch, standard_metadata(&unit_pairs, extra))
+    table.write(path, extra)
 }
 
 /// The JSON summary: per mode, the metrics over all rows and per cycle.
