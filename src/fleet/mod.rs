@@ -20,6 +20,8 @@
 //! cell, a kind without a template, a value the vehicle file refuses) is
 //! refused with its reason, not fatal.
 
+pub mod fit;
+pub mod fit_output;
 pub mod output;
 pub mod procedure;
 pub mod rows;
@@ -516,6 +518,8 @@ pub struct FleetRun {
     /// (file name, text) of every vehicle file: the simulated vehicles' and
     /// those the vehicle loader or the simulation refused.
     pub files: Vec<(String, String)>,
+    /// The grouped fit of `[fleet.fit]`, where the spec has one.
+    pub fit: Option<fit::FitOutcome>,
 }
 
 /// Settings of a fleet run.
@@ -551,9 +555,20 @@ fn vehicle_reason(e: &Error, path: &Path) -> String {
     }
 }
 
-type VehicleOutcome = std::result::Result<(Simulated, Vec<FleetRow>), Refused>;
+pub(crate) type VehicleOutcome = std::result::Result<(Simulated, Vec<FleetRow>), Refused>;
 
 fn run_one(inputs: &Inputs, p: &Prepared, opts: &Options) -> Result<VehicleOutcome> {
+    run_with(inputs, p, opts, &[])
+}
+
+/// [`run_one`] with `factors` set on the vehicle file (the grouped fit's
+/// constants, [`fit`]): the same path as `calibrate`'s parameters.
+pub(crate) fn run_with(
+    inputs: &Inputs,
+    p: &Prepared,
+    opts: &Options,
+    factors: &[crate::vehicle::Factor],
+) -> Result<VehicleOutcome> {
     let spec = &inputs.spec;
     let refuse = |reason: String, detail: String| Refused {
         vehicle_id: p.id.clone(),
@@ -563,7 +578,7 @@ fn run_one(inputs: &Inputs, p: &Prepared, opts: &Options) -> Result<VehicleOutco
         file: Some(format!("vehicles/{}", p.file_name)),
     };
     let path = opts.vehicles_dir.join(&p.file_name);
-    let vehicle = match Vehicle::from_text(&path, &p.text, &[]) {
+    let vehicle = match Vehicle::from_text(&path, &p.text, factors) {
         Ok(v) => v,
         Err(e) => return Ok(Err(refuse(vehicle_reason(&e, &path), e.to_string()))),
     };
@@ -651,12 +666,15 @@ fn run_one(inputs: &Inputs, p: &Prepared, opts: &Options) -> Result<VehicleOutco
 }
 
 /// Simulates every prepared vehicle on its tests, in parallel on `jobs`
-/// threads; `progress(done, total)` after each vehicle.
+/// threads; `progress(done, total)` after each vehicle; then, where the
+/// spec has a `[fleet.fit]`, the grouped fit over the simulated vehicles
+/// (`note` gets a line per step).
 pub fn run(
     inputs: &Inputs,
     prep: Preparation,
     opts: &Options,
     progress: &(dyn Fn(u64, u64) + Sync),
+    note: &dyn Fn(&str),
 ) -> Result<FleetRun> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
@@ -678,10 +696,12 @@ pub fn run(
     let mut rows = Vec::new();
     let mut files = Vec::new();
     let mut refused = prep.refused;
-    for (p, o) in prep.vehicles.iter().zip(outcomes) {
+    let mut simulated = Vec::new();
+    for (i, (p, o)) in prep.vehicles.iter().zip(outcomes).enumerate() {
         files.push((p.file_name.clone(), p.text.clone()));
         match o {
             Ok((s, rs)) => {
+                simulated.push(i);
                 let k = vehicles.len();
                 rows.extend(rs.into_iter().map(|mut r| {
                     r.vehicle = k;
@@ -692,7 +712,12 @@ pub fn run(
             Err(r) => refused.push(r),
         }
     }
+    let fit = match &inputs.spec.fit {
+        Some(f) => Some(fit::run(inputs, &prep.vehicles, &simulated, opts, f, note)?),
+        None => None,
+    };
     Ok(FleetRun {
+        fit,
         spec: inputs.spec.clone(),
         fleet_path: inputs.table.path.clone(),
         fleet_sha256: inputs.fleet_sha256.clone(),

@@ -95,30 +95,38 @@ impl Distribution {
 /// The error distributions of a run: per test and phase, over all its rows
 /// and per value of each group (values in sorted order).
 pub fn distributions(run: &FleetRun) -> Vec<Distribution> {
+    let items: Vec<(usize, usize, &str, f64)> = run
+        .rows
+        .iter()
+        .map(|r| (r.vehicle, r.test, r.phase.as_str(), r.error_pct))
+        .collect();
+    distributions_of(run, &items)
+}
+
+/// The distributions of `(vehicle, test, phase, error %)` items (a vehicle
+/// may give several of one test and phase: the in-fold errors of each fold).
+pub fn distributions_of(run: &FleetRun, items: &[(usize, usize, &str, f64)]) -> Vec<Distribution> {
     let spec = &run.spec;
     let tol = spec.tolerance_pct;
     let mut out = Vec::new();
     for (ti, t) in spec.tests.iter().enumerate() {
         let mut phases: Vec<&str> = Vec::new();
-        for r in run.rows.iter().filter(|r| r.test == ti) {
-            if !phases.contains(&r.phase.as_str()) {
-                phases.push(&r.phase);
+        for it in items.iter().filter(|it| it.1 == ti) {
+            if !phases.contains(&it.2) {
+                phases.push(it.2);
             }
         }
         for ph in phases {
-            let rows: Vec<&FleetRow> = run
-                .rows
-                .iter()
-                .filter(|r| r.test == ti && r.phase == ph)
-                .collect();
-            let errors: Vec<f64> = rows.iter().map(|r| r.error_pct).collect();
+            let rows: Vec<&(usize, usize, &str, f64)> =
+                items.iter().filter(|it| it.1 == ti && it.2 == ph).collect();
+            let errors: Vec<f64> = rows.iter().map(|r| r.3).collect();
             out.push(Distribution::of(&errors, tol, (&t.name, ph, "all", "all")));
             for (gi, g) in spec.groups.iter().enumerate() {
                 let mut by: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
                 for r in &rows {
-                    by.entry(run.vehicles[r.vehicle].groups[gi].as_str())
+                    by.entry(run.vehicles[r.0].groups[gi].as_str())
                         .or_default()
-                        .push(r.error_pct);
+                        .push(r.3);
                 }
                 for (value, errors) in by {
                     out.push(Distribution::of(
@@ -174,6 +182,9 @@ pub struct FleetFile {
     pub refused_by_reason: BTreeMap<String, ReasonCount>,
     pub refused: Vec<Refused>,
     pub vehicle_files: Vec<VehicleFile>,
+    /// The grouped fit (`[fleet.fit]`), where the pipeline has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<super::fit_output::FitSummary>,
 }
 
 impl VersionedFile for FleetFile {
@@ -215,6 +226,7 @@ impl FleetFile {
             distributions: distributions(run),
             refused_by_reason: by_reason,
             refused: run.refused.clone(),
+            fit: super::fit_output::summary(run),
             vehicle_files: run
                 .vehicles
                 .iter()
@@ -319,6 +331,9 @@ pub fn write_table_file(path: &Path, run: &FleetRun, hash: &str) -> Result<()> {
         u64s(&|r| r.steps_map_clamped),
     );
     push("flags".into(), "-", strings(&flags));
+    for (name, unit, col) in super::fit_output::columns(run) {
+        push(name, unit, col);
+    }
     let typed: Vec<(&str, arrow::datatypes::DataType)> = names
         .iter()
         .zip(&cols)

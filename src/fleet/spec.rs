@@ -67,6 +67,9 @@ pub struct FleetSpec {
     pub tests: Vec<TestSpec>,
     #[serde(default)]
     pub groups: Vec<GroupSpec>,
+    /// The grouped fit of shared constants (`fleet::fit`).
+    #[serde(default)]
+    pub fit: Option<super::fit::FitSpec>,
 }
 
 fn default_tolerance() -> f64 {
@@ -136,6 +139,14 @@ pub const RESERVED_COLUMNS: &[&str] = &[
     "steps_demand_not_met",
     "steps_map_clamped",
     "flags",
+    "maker",
+    "fold",
+    "simulated_oof_l_per_100km",
+    "error_oof_pct",
+    "simulated_fleet_l_per_100km",
+    "error_fleet_pct",
+    "simulated_start_l_per_100km",
+    "error_start_pct",
 ];
 
 /// The `[fleet]` table checked.
@@ -265,6 +276,10 @@ impl FleetSpec {
                 return Err(gbad("give one of `key` (a vehicle-file key) or `column`"));
             }
         }
+        if let Some(f) = &self.fit {
+            let names: Vec<String> = self.tests.iter().map(|t| t.name.clone()).collect();
+            f.check(&format!("{}.fit]", ctx.trim_end_matches(']')), &names)?;
+        }
         Ok(Checked { keys })
     }
 
@@ -279,6 +294,9 @@ impl FleetSpec {
             cols.extend(t.phases.iter().map(|p| p.column.as_str()));
         }
         cols.extend(self.groups.iter().filter_map(|g| g.column.as_deref()));
+        if let Some(f) = &self.fit {
+            cols.push(&f.group_column);
+        }
         let mut seen = Vec::new();
         cols.retain(|c| {
             let new = !seen.contains(c);

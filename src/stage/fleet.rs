@@ -40,6 +40,11 @@ pub struct Ran {
 /// What the stage did.
 pub type Outcome = super::Outcome<Ran>;
 
+/// `DIR/technologies.toml`: the grouped fit's constants.
+pub fn technologies_path(out: &Path) -> PathBuf {
+    out.join("technologies.toml")
+}
+
 /// `DIR/fleet.parquet`, `DIR/fleet.json`, `DIR/vehicles`.
 pub fn outputs(out: &Path) -> (PathBuf, PathBuf, PathBuf) {
     (
@@ -123,6 +128,9 @@ impl Stage for Fleet<'_> {
             .map(|v| vehicles_dir.join(&v.file_name))
             .collect();
         outs.push(table_path);
+        if self.spec.fit.is_some() {
+            outs.push(technologies_path(&self.out));
+        }
         outs.push(json_path.clone());
         let plan = Plan {
             stage: "fleet",
@@ -151,6 +159,7 @@ impl Stage for Fleet<'_> {
                 jobs: self.jobs,
             },
             self.progress,
+            self.note,
         )?;
         crate::io::atomic::ensure_dir(&vehicles_dir)?;
         for (name, text) in &run.files {
@@ -161,6 +170,18 @@ impl Stage for Fleet<'_> {
         }
         write_table_file(&staged.path(&table_path), &run, &hash)?;
         let file = FleetFile::of(&run, &hash, &self.args.pipeline);
+        if let Some(s) = &file.fit {
+            let text = crate::fleet::fit_output::technologies_toml(
+                &run,
+                s,
+                &self.args.pipeline.display().to_string(),
+                &hash,
+            );
+            crate::io::atomic::write_bytes(
+                &staged.path(&technologies_path(&self.out)),
+                text.as_bytes(),
+            )?;
+        }
         file.write(&staged.path(&json_path))?;
         Ok(Ran {
             run: Box::new(run),

@@ -149,6 +149,12 @@ pub struct EngineConfig {
     pub stroke_mm: Option<f64>,
     /// Default 4.
     pub cylinders: Option<u32>,
+    /// Scale of the indicated efficiency of the technology's fuel model
+    /// (generic model; default: the technology's fleet-fitted value).
+    pub efficiency_scale: Option<f64>,
+    /// Scale of the friction terms of the fuel model (generic model; default:
+    /// the technology's fleet-fitted value).
+    pub friction_scale: Option<f64>,
 }
 
 /// How a component is described: by measured map files, or generated from its

@@ -287,6 +287,11 @@ pub const DEFAULTED_KEYS: &[&str] = &[
     "engine.thermal.conductance_open_w_per_k",
     "engine.thermal.displacement_l",
     "engine.thermal.fmep_hot_kpa",
+    "engine.efficiency_scale",
+    "engine.friction_scale",
+    "gearbox.gear_efficiency",
+    "gearbox.belt_efficiency",
+    "gearbox.engine_speed_floor_rpm",
     "engine.thermal.heat_to_coolant_fraction",
     "engine.thermal.ambient_temp_c",
     "engine.thermal.initial_coolant_c",
@@ -829,6 +834,8 @@ fn engine_from_maps(
         ("engine.peak_efficiency", e.peak_efficiency.is_some()),
         ("engine.stroke_mm", e.stroke_mm.is_some()),
         ("engine.cylinders", e.cylinders.is_some()),
+        ("engine.efficiency_scale", e.efficiency_scale.is_some()),
+        ("engine.friction_scale", e.friction_scale.is_some()),
     ] {
         refuse_key(ck, key, given, "map")?;
     }
@@ -946,6 +953,8 @@ fn engine_from_spec(
         speed_min_rpm: e.speed_min_rpm.unwrap_or(e.idle_speed_rpm),
         speed_max_rpm: e.speed_max_rpm,
         fuel_lhv_mj_per_kg: e.fuel_lhv_mj_per_kg,
+        efficiency_scale: e.efficiency_scale,
+        friction_scale: e.friction_scale,
     };
     let maps = generate(&spec).map_err(|err| ck.err(&err.key, err.message))?;
     Ok((

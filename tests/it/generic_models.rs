@@ -146,6 +146,9 @@ fn si_turbo_reproduces_the_shipped_co2mpas_generated_1p5t_map() {
         speed_min_rpm: 800.0,
         speed_max_rpm: None,
         fuel_lhv_mj_per_kg: 43.2,
+        // The cited CO2MPAS constants as they are, whatever the fleet fit ships.
+        efficiency_scale: Some(1.0),
+        friction_scale: Some(1.0),
     };
     let m = fuel_model(&spec).unwrap();
     let text = std::fs::read_to_string("data/sources/components/engine_1p5T_fuel_map.csv").unwrap();

@@ -180,6 +180,19 @@ impl Technology {
         }
     }
 
+    /// The default `(efficiency_scale, friction_scale)` of the technology:
+    /// multipliers of the cited (or map-fitted) constants of
+    /// [`Self::willans`], learned from the EPA fleet by the grouped fit of
+    /// `ptverify fleet` (`[fleet.fit]`, docs/fleet.md). (1, 1) until shipped.
+    pub fn fleet_scales(self) -> (f64, f64) {
+        match self {
+            Technology::SiNa => (1.0, 1.0),
+            Technology::SiTurbo => (1.0, 1.0),
+            Technology::SiAtkinson => (1.0, 1.0),
+            Technology::Diesel => (1.0, 1.0),
+        }
+    }
+
     /// (normalised speed, normalised power) of the generic full-load curve.
     pub fn full_load_shape(self) -> (&'static [f64], &'static [f64]) {
         match self {
@@ -211,6 +224,12 @@ pub struct EngineSpec {
     /// `None`: the end of the full-load curve.
     pub speed_max_rpm: Option<f64>,
     pub fuel_lhv_mj_per_kg: f64,
+    /// Scale of the indicated efficiency terms `a, b, c, a2` of the
+    /// technology's constants; `None`: the technology's fleet-fitted default
+    /// ([`Technology::fleet_scales`]); 1 = the cited constants.
+    pub efficiency_scale: Option<f64>,
+    /// Scale of the friction terms `l, l2`; `None`: the fleet-fitted default.
+    pub friction_scale: Option<f64>,
 }
 
 /// What the spec sheet generates: the parts of `powertrain::Engine` that a
@@ -304,8 +323,30 @@ pub fn fuel_model(spec: &EngineSpec) -> SpecResult<FuelModel> {
         // Square engine: V_cyl = π/4 S³.
         None => (4.0 * displacement_l * 1e-3 / spec.cylinders as f64 / std::f64::consts::PI).cbrt(),
     };
+    let (eff_default, fric_default) = spec.technology.fleet_scales();
+    let efficiency_scale = spec.efficiency_scale.unwrap_or(eff_default);
+    if !(efficiency_scale > 0.5 && efficiency_scale < 1.5) {
+        return Err(SpecError::new(
+            "engine.efficiency_scale",
+            format!("a scale of the indicated efficiency must lie in (0.5, 1.5), found {efficiency_scale}"),
+        ));
+    }
+    let friction_scale = spec.friction_scale.unwrap_or(fric_default);
+    if !(friction_scale > 0.2 && friction_scale < 3.0) {
+        return Err(SpecError::new(
+            "engine.friction_scale",
+            format!("a scale of the friction terms must lie in (0.2, 3), found {friction_scale}"),
+        ));
+    }
+    let mut willans = spec.technology.willans();
+    willans.a *= efficiency_scale;
+    willans.b *= efficiency_scale;
+    willans.c *= efficiency_scale;
+    willans.a2 *= efficiency_scale;
+    willans.l *= friction_scale;
+    willans.l2 *= friction_scale;
     Ok(FuelModel {
-        willans: spec.technology.willans(),
+        willans,
         displacement_l,
         stroke_m,
         fuel_lhv_mj_per_kg: positive("engine.fuel_lhv_mj_per_kg", spec.fuel_lhv_mj_per_kg)?,
@@ -497,6 +538,8 @@ mod tests {
             speed_min_rpm: 1000.0,
             speed_max_rpm: None,
             fuel_lhv_mj_per_kg: 42.9,
+            efficiency_scale: Some(1.0),
+            friction_scale: Some(1.0),
         }
     }
 
