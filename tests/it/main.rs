@@ -20,7 +20,8 @@
 //!   the ranking stages read it), `surrogates` (every surrogate kind);
 //! - a real Slurm array job: `sweep_slurm` (with PTVERIFY_SLURM=1);
 //! - the trust score against a synthetic fleet: `validate`; the fleet stage
-//!   on synthetic and shipped EPA rows: `fleet`;
+//!   on synthetic and shipped EPA rows: `fleet`; its grouped fit of shared
+//!   constants on a fleet the simulator made: `fleet_fit`;
 //! - the docs against `--help`: `docs`; the project's files and module
 //!   graph: `project`.
 
@@ -32,6 +33,7 @@ mod cycles;
 mod docs;
 mod engines;
 mod fleet;
+mod fleet_fit;
 mod gearboxes;
 mod generic_models;
 mod layouts;
