@@ -90,7 +90,9 @@ trust: validate fleet
 
 # Every usable conventional car of the EPA MY2022 test car list as a spec-sheet
 # vehicle built from its own row, run through its FTP-75, HWFET and US06 tests
-# (docs/fleet.md): $(OUT)/epa_fleet/vehicles/<id>.toml, fleet.parquet, fleet.json.
+# (docs/fleet.md), with the grouped 5-fold fit over makers of the shared technology
+# constants ([fleet.fit]): $(OUT)/epa_fleet/vehicles/<id>.toml, fleet.parquet,
+# fleet.json, technologies.toml.
 fleet: build
 	$(BIN) fleet pipelines/epa_fleet.toml --out $(OUT)/epa_fleet
 
@@ -109,7 +111,7 @@ report: build simulate compare calibrate thesis validate sensitivity
 # criterion's measuring mode with the release artifacts that `make build` and
 # `make test` already compiled; `cargo bench` would compile every dependency once
 # more for its own profile (about 15 min on two cores).
-BENCHES := simulate metrics ranking sweep strategies trust
+BENCHES := simulate metrics ranking sweep strategies trust fleet
 bench:
 	$(CARGO) test --release $(addprefix --bench ,$(BENCHES)) -- --bench
 

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::fit::{Applies, FitOutcome};
 use super::output::{distributions_of, Distribution};
-use super::{FleetRow, FleetRun};
+use super::{procedure, FleetRow, FleetRun};
 
 /// One fitted constant in `fleet.json` and `technologies.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -337,4 +337,105 @@ pub fn technologies_toml(run: &FleetRun, s: &FitSummary, pipeline: &str, hash: &
         t.push('\n');
     }
     t
+}
+
+/// One of the worst cars of the run (`fleet.json` `worst`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Worst {
+    pub vehicle_id: String,
+    pub file: String,
+    /// Group name → value.
+    pub groups: BTreeMap<String, String>,
+    /// Which error ranks them: `error_oof_pct` with a fit, else `error_pct`.
+    pub error: String,
+    /// Test → its total's error, %.
+    pub errors_pct: BTreeMap<String, f64>,
+    /// Test → measured fuel, L/100 km.
+    pub measured_l_per_100km: BTreeMap<String, f64>,
+    /// The worst |error| over the tests, %.
+    pub worst_abs_error_pct: f64,
+    /// What the row and the run say of the cause (a rule, module source).
+    pub cause: String,
+}
+
+/// The `n` cars with the largest |error| on a test's total (out of fold
+/// where the run has a fit), each with the cause the rules below find:
+/// the simulated car missed the cycle's demand; a measured city (FTP)
+/// consumption at or below the highway one (a hybrid's or stop-start's
+/// signature, no conventional model gives it); every test off the same way
+/// by more than the tolerance (the engine's efficiency or technology for the
+/// car); else the test whose error it is (its procedure's load: cold start,
+/// high power).
+pub fn worst(run: &FleetRun, n: usize) -> Vec<Worst> {
+    let pred = run.fit.as_ref().map(|f| predictions(run, f));
+    let err_of = |i: usize| -> f64 {
+        let r = &run.rows[i];
+        match &pred {
+            Some(p) => error_pct(p.oof[i], r.fuel_measured_l_per_100km),
+            None => r.error_pct,
+        }
+    };
+    let tol = run.spec.tolerance_pct;
+    let mut cars: Vec<Worst> = Vec::new();
+    for (vi, v) in run.vehicles.iter().enumerate() {
+        let mut errors = BTreeMap::new();
+        let mut measured = BTreeMap::new();
+        let mut demand = 0;
+        for (i, r) in run.rows.iter().enumerate() {
+            if r.vehicle != vi || r.phase != procedure::TOTAL {
+                continue;
+            }
+            demand += r.steps_demand_not_met;
+            let e = err_of(i);
+            if e.is_finite() {
+                errors.insert(run.spec.tests[r.test].name.clone(), e);
+                measured.insert(run.spec.tests[r.test].name.clone(), r.fuel_measured_l_per_100km);
+            }
+        }
+        let Some((worst_test, &worst_e)) = errors.iter().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())) else {
+            continue;
+        };
+        let city = run.spec.tests.iter().find(|t| t.procedure == "epa-ftp75").map(|t| t.name.clone());
+        let hwy = run.spec.tests.iter().find(|t| t.procedure == "epa-hwfet").map(|t| t.name.clone());
+        let city_at_or_below_hwy = match (
+            city.and_then(|c| measured.get(&c).copied()),
+            hwy.and_then(|h| measured.get(&h).copied()),
+        ) {
+            (Some(c), Some(h)) => c <= h,
+            _ => false,
+        };
+        let all_same = errors.len() > 1
+            && (errors.values().all(|e| *e > tol) || errors.values().all(|e| *e < -tol));
+        let cause = if demand > 0 {
+            format!("the simulated car cannot follow the cycle ({demand} steps with the demand not met): the generic full-load curve or the gearbox gives too little power")
+        } else if city_at_or_below_hwy {
+            "measured FTP consumption at or below the HWFET one: a hybrid's or stop-start's signature that the row does not name; a conventional model cannot give it".into()
+        } else if all_same {
+            format!(
+                "every test {} by more than {tol} %: the engine's efficiency for this car (its technology or rating, e.g. a mild hybrid or cylinder deactivation the row does not name)",
+                if worst_e > 0.0 { "over" } else { "under" }
+            )
+        } else {
+            format!("the {worst_test} test alone: its load (cold start and idle on the FTP, high power on the US06, the top gear on the HWFET) is modelled worse for this car")
+        };
+        cars.push(Worst {
+            vehicle_id: v.id.clone(),
+            file: v.file.clone(),
+            groups: run
+                .spec
+                .groups
+                .iter()
+                .zip(&v.groups)
+                .map(|(g, x)| (g.name.clone(), x.clone()))
+                .collect(),
+            error: if pred.is_some() { "error_oof_pct".into() } else { "error_pct".into() },
+            errors_pct: errors,
+            measured_l_per_100km: measured,
+            worst_abs_error_pct: worst_e.abs(),
+            cause,
+        });
+    }
+    cars.sort_by(|a, b| b.worst_abs_error_pct.total_cmp(&a.worst_abs_error_pct).then(a.vehicle_id.cmp(&b.vehicle_id)));
+    cars.truncate(n);
+    cars
 }

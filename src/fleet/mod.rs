@@ -20,6 +20,7 @@
 //! cell, a kind without a template, a value the vehicle file refuses) is
 //! refused with its reason, not fatal.
 
+pub mod exclude;
 pub mod fit;
 pub mod fit_output;
 pub mod output;
@@ -85,6 +86,8 @@ pub struct Inputs {
     pub strategy: Option<String>,
     /// The tables the key functions read (for the fingerprint).
     pub tables: Vec<PathBuf>,
+    /// `[fleet.exclude]`'s table.
+    pub exclude: Option<exclude::ExcludeTable>,
 }
 
 /// Keys of a template that name files: a fleet vehicle is written to
@@ -193,6 +196,15 @@ pub fn load(spec: &FleetSpec, pipeline: &Path, strategy: Option<String>) -> Resu
             tables.push(path);
         }
     }
+    let exclude = match &spec.exclude {
+        Some(x) => {
+            let path = resolve(pipeline, &x.table);
+            let text = crate::io::input::read_text(&path, "exclude table")?;
+            tables.push(path.clone());
+            Some(exclude::ExcludeTable::parse(&text, &path)?)
+        }
+        None => None,
+    };
     let templates = match (&spec.template, &spec.templates) {
         (Some(t), _) => {
             let stem = Path::new(t)
@@ -235,6 +247,7 @@ pub fn load(spec: &FleetSpec, pipeline: &Path, strategy: Option<String>) -> Resu
         procedures,
         strategy,
         tables,
+        exclude,
     })
 }
 
@@ -332,6 +345,27 @@ pub fn prepare(inputs: &Inputs) -> Result<Preparation> {
             file: None,
         };
         let first = g.rows[0];
+        if let (Some(x), Some(t)) = (&spec.exclude, &inputs.exclude) {
+            let d = x
+                .displacement_l
+                .as_ref()
+                .and_then(|c| table.cell(c, first).trim().parse::<f64>().ok());
+            if let Some(rule) = t.find(table.cell(&x.make, first), table.cell(&x.model, first), d) {
+                refused.push(refuse(
+                    &rule.reason,
+                    format!(
+                        "{}: {} {} is excluded by {} line {} ({})",
+                        table.at(first, &x.model),
+                        table.cell(&x.make, first).trim(),
+                        table.cell(&x.model, first).trim(),
+                        t.path.display(),
+                        rule.line,
+                        rule.source
+                    ),
+                ));
+                continue;
+            }
+        }
         let mut values = Vec::new();
         let mut why = None;
         for k in &inputs.keys {

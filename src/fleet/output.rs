@@ -182,6 +182,9 @@ pub struct FleetFile {
     pub refused_by_reason: BTreeMap<String, ReasonCount>,
     pub refused: Vec<Refused>,
     pub vehicle_files: Vec<VehicleFile>,
+    /// The 10 worst cars with their cause (`fit_output::worst`).
+    #[serde(default)]
+    pub worst: Vec<super::fit_output::Worst>,
     /// The grouped fit (`[fleet.fit]`), where the pipeline has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fit: Option<super::fit_output::FitSummary>,
@@ -227,6 +230,7 @@ impl FleetFile {
             refused_by_reason: by_reason,
             refused: run.refused.clone(),
             fit: super::fit_output::summary(run),
+            worst: super::fit_output::worst(run, 10),
             vehicle_files: run
                 .vehicles
                 .iter()

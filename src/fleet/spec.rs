@@ -67,6 +67,9 @@ pub struct FleetSpec {
     pub tests: Vec<TestSpec>,
     #[serde(default)]
     pub groups: Vec<GroupSpec>,
+    /// Models to refuse (`fleet::exclude`: hybrids named only by their model).
+    #[serde(default)]
+    pub exclude: Option<super::exclude::ExcludeSpec>,
     /// The grouped fit of shared constants (`fleet::fit`).
     #[serde(default)]
     pub fit: Option<super::fit::FitSpec>,
@@ -296,6 +299,9 @@ impl FleetSpec {
         cols.extend(self.groups.iter().filter_map(|g| g.column.as_deref()));
         if let Some(f) = &self.fit {
             cols.push(&f.group_column);
+        }
+        if let Some(x) = &self.exclude {
+            cols.extend(x.columns());
         }
         let mut seen = Vec::new();
         cols.retain(|c| {
