@@ -307,3 +307,52 @@ fn malformed_fit_tables_name_the_file_and_key_and_write_nothing() {
         );
     }
 }
+
+/// The generic models' shipped defaults are the all-fleet values of
+/// `data/fleet/technologies.toml` (the grouped fit of `make fleet`), to
+/// the rounding they are written with.
+#[test]
+fn the_shipped_defaults_are_the_fleet_fits_values() {
+    use ptverify::powertrain::generic::engine::Technology;
+    use ptverify::powertrain::gearbox::GearboxKind;
+    use ptverify::vehicle::{
+        default_gear_efficiency, FLEET_CVT_BELT_EFFICIENCY, FLEET_CVT_ENGINE_SPEED_FLOOR_RPM,
+    };
+    let text = fs::read_to_string("data/fleet/technologies.toml").unwrap();
+    let doc: toml::Value = toml::from_str(&text).unwrap();
+    let value = |name: &str| -> f64 {
+        doc["constant"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"].as_str() == Some(name))
+            .unwrap_or_else(|| panic!("no constant {name}"))["value"]
+            .as_float()
+            .unwrap()
+    };
+    let close = |got: f64, want: f64, what: &str| {
+        assert!((got - want).abs() <= 5e-4 * want.abs().max(1.0), "{what}: shipped {got}, fitted {want}");
+    };
+    close(Technology::SiNa.fleet_scales().0, value("efficiency_si_na"), "si_na efficiency");
+    close(Technology::SiTurbo.fleet_scales().0, value("efficiency_si_turbo"), "si_turbo efficiency");
+    close(Technology::SiAtkinson.fleet_scales().0, value("efficiency_si_atkinson"), "si_atkinson efficiency");
+    close(Technology::SiNa.fleet_scales().1, value("friction_na"), "si_na friction");
+    close(Technology::SiAtkinson.fleet_scales().1, value("friction_na"), "si_atkinson friction");
+    close(Technology::SiTurbo.fleet_scales().1, value("friction_boosted"), "si_turbo friction");
+    close(Technology::Diesel.fleet_scales().1, value("friction_boosted"), "diesel friction");
+    close(default_gear_efficiency(GearboxKind::Automatic), value("gear_efficiency_automatic"), "automatic");
+    close(default_gear_efficiency(GearboxKind::Dct), value("gear_efficiency_dct_manual"), "dct");
+    close(default_gear_efficiency(GearboxKind::Manual), value("gear_efficiency_dct_manual"), "manual");
+    close(FLEET_CVT_BELT_EFFICIENCY, value("cvt_belt_efficiency"), "belt");
+    close(FLEET_CVT_ENGINE_SPEED_FLOOR_RPM, value("cvt_engine_speed_floor"), "floor");
+    close(ptverify::powertrain::thermal::GENERIC_FMEP_HOT_KPA, value("warm_up_friction"), "fmep");
+    for kind in ["automatic", "dct", "manual", "cvt"] {
+        let t: toml::Value =
+            toml::from_str(&fs::read_to_string(format!("data/vehicles/templates/{kind}.toml")).unwrap()).unwrap();
+        let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64)).unwrap();
+        close(num(&t["auxiliaries"]["mechanical_power_kw"]), value("accessory_power"), kind);
+        if kind != "cvt" {
+            close(num(&t["strategy"]["upshift_engine_speeds_rpm"][0]), value("upshift_speed"), kind);
+        }
+    }
+}
