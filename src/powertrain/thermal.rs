@@ -103,16 +103,12 @@ pub const GENERIC_CONDUCTANCE_CLOSED_W_PER_K_PER_L23: f64 = 19.0;
 /// zero, so it shapes the coolant trace, not the fuel.
 pub const GENERIC_CONDUCTANCE_OPEN_W_PER_K_PER_L: f64 = 650.0;
 /// `model = "generic"`: hot friction MEP whose viscous part grows cold, kPa.
-/// Fitted: at 50.6 kPa the spec-sheet Camry (`data/vehicles/camry_2018_spec.toml`
-/// with `model = "generic"`) burns 1.1362 times as much fuel in FTP bag 1 (cold
-/// from 23 °C) as in bag 3 (the same 505 s after bags 1-2 and a 10-minute
-/// engine-off soak that leaves the coolant at 68.5 °C), the median of the
-/// EPA MY2022 Camry 2.5 L FTP rows' measured `FE Bag 3 / FE Bag 1` (6 rows,
-/// data/fleet; all 1 196 Tier 2 FTP rows: 1.148). In-sample for the Camry;
-/// `cargo run --release --example fit_warmup_friction` reproduces it. It
-/// carries the cold-start enrichment too (not modelled separately). A
-/// pressure, so the same for every size.
-pub const GENERIC_FMEP_HOT_KPA: f64 = 50.6;
+/// Learned from the EPA fleet: `warm_up_friction` of data/fleet/technologies.toml (the all-fleet fit of `make fleet`, pipelines/epa_fleet.toml [fleet.fit]; 1017 cars of the EPA MY2022 list, grouped 5-fold over makers; docs/fleet.md)
+/// (its start, 50.6 kPa, was fitted in-sample on the 6 Camry 2.5 L FTP rows'
+/// measured `FE Bag 3 / FE Bag 1`; `cargo run --release --example
+/// fit_warmup_friction`). It carries the cold-start enrichment too (not
+/// modelled separately). A pressure, so the same for every size.
+pub const GENERIC_FMEP_HOT_KPA: f64 = 150.0;
 
 /// The `[engine.thermal]` table's `model`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -14,16 +14,27 @@ use crate::powertrain::gear_ratios::{
 };
 use crate::powertrain::gearbox::{Gearbox, GearboxKind, TorqueConverter};
 
-/// Default efficiency of every gear of a generic stepped gearbox: an
-/// automatic's as the shipped Camry (0.92, assumed after FASTSim's 2016
-/// Camry, PROVENANCE_camry_2018.md); the others the co2mpas gearbox-loss
-/// model at 2000 rpm / 100 N m (0.96, PROVENANCE_cycles_and_components.md B.4).
+/// Default efficiency of every gear of a generic stepped gearbox, learned
+/// from the EPA fleet (`gear_efficiency_automatic`,
+/// `gear_efficiency_dct_manual` of data/fleet/technologies.toml (the all-fleet fit of `make fleet`, pipelines/epa_fleet.toml [fleet.fit]; 1017 cars of the EPA MY2022 list, grouped 5-fold over makers; docs/fleet.md)). Their cited starts: an
+/// automatic's 0.92 as the shipped Camry (assumed after FASTSim's 2016
+/// Camry, PROVENANCE_camry_2018.md); the others' 0.96, the co2mpas
+/// gearbox-loss model at 2000 rpm / 100 N m (PROVENANCE_cycles_and_components.md B.4).
 pub fn default_gear_efficiency(kind: GearboxKind) -> f64 {
     match kind {
-        GearboxKind::Automatic => 0.92,
-        _ => 0.96,
+        GearboxKind::Automatic => 0.9407,
+        _ => 0.8962,
     }
 }
+
+/// Default CVT belt efficiency, learned from the EPA fleet
+/// (`cvt_belt_efficiency` of data/fleet/technologies.toml, the all-fleet fit of
+/// `make fleet`, pipelines/epa_fleet.toml [fleet.fit]; it ended on its upper
+/// bound, 0.98); its cited start is `powertrain::cvt::defaults::BELT_EFFICIENCY`.
+/// The drivability floor the same fit gave (900 rpm, its lower bound) is not
+/// shipped: it lies below the converter's 1000 rpm lock-up speed, so the
+/// default stays `powertrain::cvt::defaults::ENGINE_SPEED_FLOOR_RPM` (docs/fleet.md).
+pub const FLEET_CVT_BELT_EFFICIENCY: f64 = 0.98;
 
 /// The keys only a generic stepped gearbox or a CVT reads.
 fn spec_keys(g: &GearboxConfig) -> [(&'static str, bool); 6] {
@@ -428,7 +439,7 @@ fn build_cvt(g: &GearboxConfig, ck: &Checker, engine: &Engine, wheel_radius_m: f
         final_drive_ratio: fd,
         belt_efficiency: ck.efficiency(
             "gearbox.belt_efficiency",
-            g.belt_efficiency.unwrap_or(cvt_defaults::BELT_EFFICIENCY),
+            g.belt_efficiency.unwrap_or(FLEET_CVT_BELT_EFFICIENCY),
         )?,
         pump_displacement_cc_per_rev: ck.non_negative(
             "gearbox.pump_displacement_cc_per_rev",

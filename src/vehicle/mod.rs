@@ -9,9 +9,7 @@
 
 pub mod config;
 mod gearbox;
-pub use gearbox::{
-    default_gear_efficiency, FLEET_CVT_BELT_EFFICIENCY, FLEET_CVT_ENGINE_SPEED_FLOOR_RPM,
-};
+pub use gearbox::{default_gear_efficiency, FLEET_CVT_BELT_EFFICIENCY};
 pub mod strategy_choice;
 
 use std::path::{Path, PathBuf};

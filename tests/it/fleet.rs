@@ -565,6 +565,11 @@ fn the_shipped_epa_pipeline_runs_on_a_few_cars() {
         .unwrap()
         .replace("\"../data/", &format!("\"{data}/"))
         .replace("out = \"../out/epa_fleet\"\n", "");
+    // Without the grouped fit: it needs more makers than folds (tests/it/fleet_fit.rs).
+    let text = match text.find("\n[fleet.fit]\n") {
+        Some(i) => text[..i].to_string(),
+        None => text,
+    };
     let text = format!(
         "{text}\n[[fleet.where]]\ncolumn = \"Represented Test Veh Make\"\nequals = [\"MAZDA\"]\n\n[[fleet.where]]\ncolumn = \"Test Veh Displacement (L)\"\nmax = 2.0\n"
     );

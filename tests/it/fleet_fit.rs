@@ -310,14 +310,13 @@ fn malformed_fit_tables_name_the_file_and_key_and_write_nothing() {
 
 /// The generic models' shipped defaults are the all-fleet values of
 /// `data/fleet/technologies.toml` (the grouped fit of `make fleet`), to
-/// the rounding they are written with.
+/// the rounding they are written with (all but the CVT's drivability floor,
+/// left at its assumed 1250 rpm: vehicle::gearbox).
 #[test]
 fn the_shipped_defaults_are_the_fleet_fits_values() {
     use ptverify::powertrain::generic::engine::Technology;
     use ptverify::powertrain::gearbox::GearboxKind;
-    use ptverify::vehicle::{
-        default_gear_efficiency, FLEET_CVT_BELT_EFFICIENCY, FLEET_CVT_ENGINE_SPEED_FLOOR_RPM,
-    };
+    use ptverify::vehicle::{default_gear_efficiency, FLEET_CVT_BELT_EFFICIENCY};
     let text = fs::read_to_string("data/fleet/technologies.toml").unwrap();
     let doc: toml::Value = toml::from_str(&text).unwrap();
     let value = |name: &str| -> f64 {
@@ -344,7 +343,7 @@ fn the_shipped_defaults_are_the_fleet_fits_values() {
     close(default_gear_efficiency(GearboxKind::Dct), value("gear_efficiency_dct_manual"), "dct");
     close(default_gear_efficiency(GearboxKind::Manual), value("gear_efficiency_dct_manual"), "manual");
     close(FLEET_CVT_BELT_EFFICIENCY, value("cvt_belt_efficiency"), "belt");
-    close(FLEET_CVT_ENGINE_SPEED_FLOOR_RPM, value("cvt_engine_speed_floor"), "floor");
+    // The CVT floor is not shipped (its fit ended below the converter's lock-up speed).
     close(ptverify::powertrain::thermal::GENERIC_FMEP_HOT_KPA, value("warm_up_friction"), "fmep");
     for kind in ["automatic", "dct", "manual", "cvt"] {
         let t: toml::Value =

@@ -128,7 +128,9 @@ fn a_generic_gearbox_from_the_camry_row_has_its_top_gear_and_the_fitted_spread()
     assert!((gb.engine_ratio(8) / (0.673 * 2.80) - 1.0).abs() < 2e-4);
     let spread = gb.engine_ratio(1) / gb.engine_ratio(8);
     assert!((spread - rule_for(RatioFamily::Automatic, 8).spread).abs() < 1e-9);
-    assert!(gb.gear_efficiencies.iter().all(|&e| e == 0.92));
+    // The automatic's default, learned from the fleet (data/fleet/technologies.toml).
+    let eta = ptverify::vehicle::default_gear_efficiency(GearboxKind::Automatic);
+    assert!(gb.gear_efficiencies.iter().all(|&e| e == eta));
     for cycle in ["udds", "hwfet"] {
         let s = simulate(&v, &Cycle::load(cycle).unwrap()).unwrap();
         assert_energy_balance(&format!("generic camry/{cycle}"), &s);

@@ -183,13 +183,14 @@ impl Technology {
     /// The default `(efficiency_scale, friction_scale)` of the technology:
     /// multipliers of the cited (or map-fitted) constants of
     /// [`Self::willans`], learned from the EPA fleet by the grouped fit of
-    /// `ptverify fleet` (`[fleet.fit]`, docs/fleet.md). (1, 1) until shipped.
+    /// `ptverify fleet` (`[fleet.fit]`, docs/fleet.md): the all-fleet values of
+    /// data/fleet/technologies.toml (the all-fleet fit of `make fleet`, pipelines/epa_fleet.toml [fleet.fit]; 1017 cars of the EPA MY2022 list, grouped 5-fold over makers; docs/fleet.md). The diesel's efficiency was not fitted (15 cars): 1, cited.
     pub fn fleet_scales(self) -> (f64, f64) {
         match self {
-            Technology::SiNa => (1.0, 1.0),
-            Technology::SiTurbo => (1.0, 1.0),
-            Technology::SiAtkinson => (1.0, 1.0),
-            Technology::Diesel => (1.0, 1.0),
+            Technology::SiNa => (0.957, 0.7416),
+            Technology::SiTurbo => (0.9716, 0.9698),
+            Technology::SiAtkinson => (0.9198, 0.7416),
+            Technology::Diesel => (1.0, 0.9698),
         }
     }
 
