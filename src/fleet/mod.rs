@@ -20,6 +20,9 @@
 //! cell, a kind without a template, a value the vehicle file refuses) is
 //! refused with its reason, not fatal.
 
+pub mod exclude;
+pub mod fit;
+pub mod fit_output;
 pub mod output;
 pub mod procedure;
 pub mod rows;
@@ -83,6 +86,8 @@ pub struct Inputs {
     pub strategy: Option<String>,
     /// The tables the key functions read (for the fingerprint).
     pub tables: Vec<PathBuf>,
+    /// `[fleet.exclude]`'s table.
+    pub exclude: Option<exclude::ExcludeTable>,
 }
 
 /// Keys of a template that name files: a fleet vehicle is written to
@@ -191,6 +196,15 @@ pub fn load(spec: &FleetSpec, pipeline: &Path, strategy: Option<String>) -> Resu
             tables.push(path);
         }
     }
+    let exclude = match &spec.exclude {
+        Some(x) => {
+            let path = resolve(pipeline, &x.table);
+            let text = crate::io::input::read_text(&path, "exclude table")?;
+            tables.push(path.clone());
+            Some(exclude::ExcludeTable::parse(&text, &path)?)
+        }
+        None => None,
+    };
     let templates = match (&spec.template, &spec.templates) {
         (Some(t), _) => {
             let stem = Path::new(t)
@@ -233,6 +247,7 @@ pub fn load(spec: &FleetSpec, pipeline: &Path, strategy: Option<String>) -> Resu
         procedures,
         strategy,
         tables,
+        exclude,
     })
 }
 
@@ -330,6 +345,27 @@ pub fn prepare(inputs: &Inputs) -> Result<Preparation> {
             file: None,
         };
         let first = g.rows[0];
+        if let (Some(x), Some(t)) = (&spec.exclude, &inputs.exclude) {
+            let d = x
+                .displacement_l
+                .as_ref()
+                .and_then(|c| table.cell(c, first).trim().parse::<f64>().ok());
+            if let Some(rule) = t.find(table.cell(&x.make, first), table.cell(&x.model, first), d) {
+                refused.push(refuse(
+                    &rule.reason,
+                    format!(
+                        "{}: {} {} is excluded by {} line {} ({})",
+                        table.at(first, &x.model),
+                        table.cell(&x.make, first).trim(),
+                        table.cell(&x.model, first).trim(),
+                        t.path.display(),
+                        rule.line,
+                        rule.source
+                    ),
+                ));
+                continue;
+            }
+        }
         let mut values = Vec::new();
         let mut why = None;
         for k in &inputs.keys {
@@ -516,6 +552,8 @@ pub struct FleetRun {
     /// (file name, text) of every vehicle file: the simulated vehicles' and
     /// those the vehicle loader or the simulation refused.
     pub files: Vec<(String, String)>,
+    /// The grouped fit of `[fleet.fit]`, where the spec has one.
+    pub fit: Option<fit::FitOutcome>,
 }
 
 /// Settings of a fleet run.
@@ -551,9 +589,20 @@ fn vehicle_reason(e: &Error, path: &Path) -> String {
     }
 }
 
-type VehicleOutcome = std::result::Result<(Simulated, Vec<FleetRow>), Refused>;
+pub(crate) type VehicleOutcome = std::result::Result<(Simulated, Vec<FleetRow>), Refused>;
 
 fn run_one(inputs: &Inputs, p: &Prepared, opts: &Options) -> Result<VehicleOutcome> {
+    run_with(inputs, p, opts, &[])
+}
+
+/// [`run_one`] with `factors` set on the vehicle file (the grouped fit's
+/// constants, [`fit`]): the same path as `calibrate`'s parameters.
+pub(crate) fn run_with(
+    inputs: &Inputs,
+    p: &Prepared,
+    opts: &Options,
+    factors: &[crate::vehicle::Factor],
+) -> Result<VehicleOutcome> {
     let spec = &inputs.spec;
     let refuse = |reason: String, detail: String| Refused {
         vehicle_id: p.id.clone(),
@@ -563,7 +612,7 @@ fn run_one(inputs: &Inputs, p: &Prepared, opts: &Options) -> Result<VehicleOutco
         file: Some(format!("vehicles/{}", p.file_name)),
     };
     let path = opts.vehicles_dir.join(&p.file_name);
-    let vehicle = match Vehicle::from_text(&path, &p.text, &[]) {
+    let vehicle = match Vehicle::from_text(&path, &p.text, factors) {
         Ok(v) => v,
         Err(e) => return Ok(Err(refuse(vehicle_reason(&e, &path), e.to_string()))),
     };
@@ -651,12 +700,15 @@ fn run_one(inputs: &Inputs, p: &Prepared, opts: &Options) -> Result<VehicleOutco
 }
 
 /// Simulates every prepared vehicle on its tests, in parallel on `jobs`
-/// threads; `progress(done, total)` after each vehicle.
+/// threads; `progress(done, total)` after each vehicle; then, where the
+/// spec has a `[fleet.fit]`, the grouped fit over the simulated vehicles
+/// (`note` gets a line per step).
 pub fn run(
     inputs: &Inputs,
     prep: Preparation,
     opts: &Options,
     progress: &(dyn Fn(u64, u64) + Sync),
+    note: &dyn Fn(&str),
 ) -> Result<FleetRun> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
@@ -678,10 +730,12 @@ pub fn run(
     let mut rows = Vec::new();
     let mut files = Vec::new();
     let mut refused = prep.refused;
-    for (p, o) in prep.vehicles.iter().zip(outcomes) {
+    let mut simulated = Vec::new();
+    for (i, (p, o)) in prep.vehicles.iter().zip(outcomes).enumerate() {
         files.push((p.file_name.clone(), p.text.clone()));
         match o {
             Ok((s, rs)) => {
+                simulated.push(i);
                 let k = vehicles.len();
                 rows.extend(rs.into_iter().map(|mut r| {
                     r.vehicle = k;
@@ -692,7 +746,12 @@ pub fn run(
             Err(r) => refused.push(r),
         }
     }
+    let fit = match &inputs.spec.fit {
+        Some(f) => Some(fit::run(inputs, &prep.vehicles, &simulated, opts, f, note)?),
+        None => None,
+    };
     Ok(FleetRun {
+        fit,
         spec: inputs.spec.clone(),
         fleet_path: inputs.table.path.clone(),
         fleet_sha256: inputs.fleet_sha256.clone(),
