@@ -83,10 +83,11 @@ validate: build
 # The trust statement learned from measured tests (docs/trust.md, "The trust
 # statement"): expected error, a 90 % interval, P(|error| <= 5 %) and a verdict,
 # validated by grouped 5-fold over makes: on validate's table (beside the thesis
-# score modes) and on the fleet stage's fleet.parquet (52 makes).
+# score modes) and on the fleet stage's fleet.parquet (52 makes; its out-of-fold
+# error_oof_pct where it has one; the features a simulation has: trust_fleet.toml).
 trust: validate fleet
 	$(BIN) trust fit --pipeline pipelines/trust.toml --evidence $(OUT)/fleet_validation/validation.parquet --out $(OUT)/trust
-	$(BIN) trust fit --evidence $(OUT)/epa_fleet/fleet.parquet --out $(OUT)/trust_fleet
+	$(BIN) trust fit --pipeline pipelines/trust_fleet.toml --evidence $(OUT)/epa_fleet/fleet.parquet --out $(OUT)/trust_fleet
 
 # Every usable conventional car of the EPA MY2022 test car list as a spec-sheet
 # vehicle built from its own row, run through its FTP-75, HWFET and US06 tests
@@ -101,9 +102,10 @@ sensitivity: build
 	$(BIN) sensitivity --database $(OUT)/camry_sensitivity/database --out $(OUT)/camry_sensitivity/sobol.json
 
 # One self-contained HTML report of everything above (it needs their outputs).
-report: build simulate compare calibrate thesis validate sensitivity
+report: build simulate compare calibrate thesis validate sensitivity trust
 	$(BIN) report $(OUT)/simulate $(OUT)/compare $(OUT)/calibrate out/thesis \
-	    $(OUT)/fleet_validation $(OUT)/camry_perturbations $(OUT)/camry_sensitivity --out $(OUT)/report.html
+	    $(OUT)/fleet_validation $(OUT)/camry_perturbations $(OUT)/camry_sensitivity \
+	    $(OUT)/trust $(OUT)/trust_fleet --out $(OUT)/report.html
 
 # The criterion benchmarks. `cargo test --release --bench X -- --bench` runs them in
 # criterion's measuring mode with the release artifacts that `make build` and

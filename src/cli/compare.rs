@@ -47,6 +47,9 @@ pub struct CompareArgs {
     /// The measured run is (part of) this test procedure (epa-ftp75, epa-hwfet, epa-us06): its phases are found in the measured speed and compare.json gets per-phase fuel, distance and consumption, simulated and measured (and the EPA weighting where bags 1-3 are all there).
     #[arg(long, value_name = "NAME")]
     pub procedure: Option<String>,
+    /// A `ptverify trust fit` folder: add its statement about the simulation (expected error, interval, P(|error| <= tol), verdict), made before looking at the test, to compare.json and the printout, beside the measured error.
+    #[arg(long, value_name = "DIR")]
+    pub trust: Option<PathBuf>,
     /// Run even if the outputs are up to date.
     #[arg(long)]
     pub force: bool,
@@ -72,6 +75,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             .as_deref()
             .map(crate::simulate::procedure::Procedure::parse)
             .transpose()?,
+        trust: args.trust.clone(),
         force: args.force,
     })?;
     if args.quiet {
@@ -80,6 +84,22 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     match outcome {
         Outcome::UpToDate => super::print_up_to_date(&args.out),
         Outcome::Ran(ran) => {
+            if let Some(t) = &ran.trust {
+                super::simulate::print_trust(&t.statement);
+                println!(
+                    "  the test: {} % off{}",
+                    t.measured_error_pct
+                        .map_or("-".to_string(), |e| format!("{e:+.2}")),
+                    match (t.within_interval, t.accurate) {
+                        (Some(w), Some(a)) => format!(
+                            " ({} the interval; {})",
+                            if w { "inside" } else { "outside" },
+                            if a { "accurate" } else { "not accurate" }
+                        ),
+                        _ => String::new(),
+                    }
+                );
+            }
             print_report(&ran);
             let [json, metrics, aligned] = &ran.outputs;
             println!(

@@ -29,6 +29,9 @@ pub struct FleetArgs {
     /// Simulation threads [default: all cores].
     #[arg(long, short = 'j', value_name = "J")]
     pub jobs: Option<usize>,
+    /// A `ptverify trust fit` folder (default: the pipeline's [trust] model): every row of fleet.parquet gets its statement (expected_error_pct, interval_lo_pct, interval_hi_pct, p_within_tolerance, trust_verdict). A model fitted on this fleet's own table judges rows it has seen: its figures there are in-sample.
+    #[arg(long, value_name = "DIR")]
+    pub trust: Option<PathBuf>,
     /// Rerun even if the outputs are up to date.
     #[arg(long)]
     pub force: bool,
@@ -45,6 +48,7 @@ pub fn run(args: &FleetArgs) -> Result<()> {
             pipeline: args.pipeline.clone(),
             out: args.out.clone(),
             jobs: args.jobs,
+            trust: args.trust.clone(),
             force: args.force,
         },
         &|line| {
@@ -67,8 +71,11 @@ pub fn run(args: &FleetArgs) -> Result<()> {
     }
     match outcome {
         Outcome::UpToDate => super::print_up_to_date(&out),
-        Outcome::Ran(fleet::Ran { file, .. }) => {
+        Outcome::Ran(fleet::Ran { file, run, trust }) => {
             print_summary(&file);
+            if let Some(t) = &trust {
+                print_trust(&run, t);
+            }
             println!(
                 "wrote {} vehicle files ({} simulated) to {}, {} and {}",
                 file.vehicle_files.len() + file.refused.iter().filter(|r| r.file.is_some()).count(),
@@ -115,6 +122,68 @@ fn print_summary(f: &FleetFile) {
         println!(
             "  refused: {} vehicles ({} rows): {reason}",
             c.vehicles, c.rows
+        );
+    }
+}
+
+/// Per test and phase: the statements' verdicts, mean interval width, and
+/// where the row has a measured value, how often its error fell inside.
+fn print_trust(run: &crate::fleet::FleetRun, t: &[crate::stage::trust_use::TrustRecord]) {
+    let Some(first) = t.first() else {
+        return;
+    };
+    println!(
+        "  trust ({}): level {}, ±{} %",
+        first.model, first.level, first.tolerance_pct
+    );
+    println!(
+        "  {:<14} {:>5} {:>9} {:>11} {:>13} {:>10} {:>9}",
+        "test", "rows", "reliable", "unreliable", "out-of-domain", "width", "inside"
+    );
+    let mut tests: Vec<&str> = t.iter().map(|r| r.test.as_str()).collect();
+    tests.sort();
+    tests.dedup();
+    for test in tests {
+        let rows: Vec<(usize, &crate::stage::trust_use::TrustRecord)> = t
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.test == test)
+            .collect();
+        let count =
+            |v: crate::trust::Verdict| rows.iter().filter(|(_, r)| r.trust_verdict == v).count();
+        let widths: Vec<f64> = rows
+            .iter()
+            .map(|(_, r)| r.interval_hi_pct - r.interval_lo_pct)
+            .filter(|w| w.is_finite())
+            .collect();
+        let measured: Vec<bool> = rows
+            .iter()
+            .filter(|(i, _)| run.rows[*i].error_pct.is_finite())
+            .map(|(i, r)| {
+                let e = run.rows[*i].error_pct;
+                r.interval_lo_pct <= e && e <= r.interval_hi_pct
+            })
+            .collect();
+        println!(
+            "  {:<14} {:>5} {:>9} {:>11} {:>13} {:>10} {:>9}",
+            test,
+            rows.len(),
+            count(crate::trust::Verdict::Reliable),
+            count(crate::trust::Verdict::Unreliable),
+            count(crate::trust::Verdict::OutOfDomain),
+            if widths.is_empty() {
+                "-".to_string()
+            } else {
+                format!("{:.1}", widths.iter().sum::<f64>() / widths.len() as f64)
+            },
+            if measured.is_empty() {
+                "-".to_string()
+            } else {
+                format!(
+                    "{:.2}",
+                    measured.iter().filter(|&&b| b).count() as f64 / measured.len() as f64
+                )
+            }
         );
     }
 }

@@ -36,6 +36,9 @@ pub struct RankArgs {
     /// Verdict rule, "nccp >= 0.9" or "score >= 9" (default: the pipeline's [rank] reliable_if, else "nccp >= 0.9").
     #[arg(long, value_name = "RULE")]
     pub reliable_if: Option<String>,
+    /// A `ptverify trust fit` folder (default: the pipeline's [trust] model): every candidate's statement (expected error, interval, P(|error| <= tol), verdict) in ranking.json and the table.
+    #[arg(long, value_name = "DIR")]
+    pub trust: Option<PathBuf>,
     /// Output folder: ranking.parquet and ranking.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -61,6 +64,7 @@ pub fn run(args: &RankArgs) -> Result<()> {
         strategy: args.strategy.clone(),
         pipeline: args.pipeline.clone(),
         reliable_if: args.reliable_if.clone(),
+        trust: args.trust.clone(),
         out: args.out.clone(),
         force: args.force,
     })?;
@@ -192,6 +196,32 @@ fn print_table(ranked: &[Ranked], cycle: &str, rule: ReliableIf) {
             .map(|r| r.ranking.scores.verdict.to_string())
             .collect(),
     );
+    if ranked.iter().any(|r| r.ranking.trust.is_some()) {
+        let cells = |f: &dyn Fn(&crate::stage::trust_use::TrustRecord) -> String| -> Vec<String> {
+            ranked
+                .iter()
+                .map(|r| r.ranking.trust.as_ref().map_or("-".to_string(), f))
+                .collect()
+        };
+        let t0 = ranked.iter().find_map(|r| r.ranking.trust.as_ref());
+        let (level, tol) = t0.map_or((0.9, 5.0), |t| (t.level, t.tolerance_pct));
+        row(
+            "trust: expected error [%]",
+            cells(&|t| format!("{:+.1}", t.expected_error_pct)),
+        );
+        row(
+            &format!("trust: {:.0} % interval [%]", 100.0 * level),
+            cells(&|t| format!("[{:+.1}, {:+.1}]", t.interval_lo_pct, t.interval_hi_pct)),
+        );
+        row(
+            &format!("trust: P(|error| <= {tol} %)"),
+            cells(&|t| format!("{:.2}", t.p_within_tolerance)),
+        );
+        row(
+            "trust: verdict",
+            cells(&|t| t.trust_verdict.as_str().to_string()),
+        );
+    }
     row(
         "regressors in domain",
         ranked

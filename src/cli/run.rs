@@ -35,6 +35,9 @@ use crate::sweep::{RunOptions, ShardSpec};
 pub struct RunArgs {
     /// Pipeline file, e.g. pipelines/thesis.toml.
     pub pipeline: PathBuf,
+    /// A `ptverify trust fit` folder (default: the pipeline's [trust] model): simulate's summary.json and rank's ranking.json carry its statement.
+    #[arg(long, value_name = "DIR")]
+    pub trust: Option<PathBuf>,
     /// Rerun every stage even if its outputs are up to date.
     #[arg(long)]
     pub force: bool,
@@ -77,6 +80,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     crate::stage::pipeline::validate(&p)?;
     let out = Outputs::of(&p.out_dir);
     let (force, quiet) = (args.force, args.quiet);
+    let trust = args.trust.clone().or_else(|| p.trust_model());
 
     header(quiet, 1, "simulate");
     let simulated = crate::stage::simulate::run(&crate::stage::simulate::Options {
@@ -87,7 +91,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         out: out.simulate.clone(),
         strategy: p.file.strategy.clone(),
         factors: p.base_factors(),
-        trust: None,
+        trust: trust.clone(),
         force,
     })?;
     if !quiet {
@@ -130,6 +134,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         strategy: None,
         pipeline: Some(args.pipeline.clone()),
         reliable_if: None,
+        trust,
         out: out.ranking.clone(),
         force,
     })?;

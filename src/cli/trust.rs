@@ -43,7 +43,7 @@ pub struct TrustArgs {
     /// A feature column (repeatable) [default: every documented one the evidence has].
     #[arg(long = "feature", value_name = "NAME")]
     pub features: Vec<String>,
-    /// The signed error column, % [default: error_pct].
+    /// The signed error column, % [default: per file error_oof_pct (the fleet stage's out-of-fold error) where it has one, else error_pct].
     #[arg(long = "error-column")]
     pub error_column: Option<String>,
     /// Folds of the grouped validation over makes [default: 5].
@@ -52,6 +52,12 @@ pub struct TrustArgs {
     /// Seed of the folds [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Feature × test interactions in the error and spread models (each test its own slopes, shrunk toward the shared ones) [default: the pipeline's [trust] interactions, else off].
+    #[arg(long)]
+    pub interactions: bool,
+    /// The error model's penalty with the lowest held-out error (default: the largest within one standard error of it, the one-SE rule).
+    #[arg(long = "min-penalty")]
+    pub min_penalty: bool,
     /// Run even if the outputs are up to date.
     #[arg(long)]
     pub force: bool,
@@ -83,6 +89,8 @@ pub fn run(cmd: &TrustCommand) -> Result<()> {
         false_reliable: args.false_reliable,
         validation_folds: args.validation_folds,
         seed: args.seed,
+        interactions: args.interactions.then_some(true),
+        min_penalty: args.min_penalty.then_some(true),
         ..TrustSpec::default()
     };
     let outcome = trust::run(&trust::Options {
@@ -105,10 +113,13 @@ pub fn run(cmd: &TrustCommand) -> Result<()> {
         }) => {
             let makes: std::collections::BTreeSet<&str> =
                 evidence.rows.iter().map(|r| r.group.as_str()).collect();
+            let mut columns = evidence.error_columns.clone();
+            columns.dedup();
             println!(
-                "evidence: {} rows, {} makes; features: {}",
+                "evidence: {} rows, {} makes; error column: {}; features: {}",
                 evidence.rows.len(),
                 makes.len(),
+                columns.join(", "),
                 evidence
                     .numeric_names
                     .iter()

@@ -68,6 +68,29 @@ pub struct CompareFile {
     /// The EPA city weighting of both sides, where bags 1-3 were all found.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weighted_fuel_l_per_100km: Option<WeightedRecord>,
+    /// `--trust DIR`: the statement about the simulation made before
+    /// looking at the test, beside the measured error (absent without
+    /// `--trust`; an optional key added without a version change).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trust: Option<CompareTrust>,
+}
+
+/// The trust statement of a comparison and what the test then said.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompareTrust {
+    #[serde(flatten)]
+    pub statement: crate::trust::file::TrustRecord,
+    /// The measured error the statement is about: `100·(simulated/measured
+    /// − 1)` of the fuel, the EPA-weighted one where the FTP's bags were
+    /// all found, else the compared cycle's (`cycle_fuel_l`); none
+    /// without a measured fuel.
+    pub measured_error_pct: Option<f64>,
+    /// `weighted_fuel_l_per_100km` or `cycle_fuel_l`.
+    pub measured_error_from: String,
+    /// The measured error inside [interval_lo_pct, interval_hi_pct].
+    pub within_interval: Option<bool>,
+    /// |measured error| ≤ tolerance_pct.
+    pub accurate: Option<bool>,
 }
 
 impl VersionedFile for CompareFile {

@@ -229,6 +229,17 @@ impl FleetFile {
 
 /// Writes `fleet.parquet`; `hash` is the configuration hash.
 pub fn write_table_file(path: &Path, run: &FleetRun, hash: &str) -> Result<()> {
+    write_table_file_with(path, run, hash, Vec::new())
+}
+
+/// [`write_table_file`] with `extra` columns (name, unit, one value per
+/// row) after the others: the trust statement of `fleet --trust`.
+pub fn write_table_file_with(
+    path: &Path,
+    run: &FleetRun,
+    hash: &str,
+    extra: Vec<(String, &str, ArrayRef)>,
+) -> Result<()> {
     let rows = &run.rows;
     let v = |r: &FleetRow| &run.vehicles[r.vehicle];
     let mut names: Vec<String> = Vec::new();
@@ -319,6 +330,9 @@ pub fn write_table_file(path: &Path, run: &FleetRun, hash: &str) -> Result<()> {
         u64s(&|r| r.steps_map_clamped),
     );
     push("flags".into(), "-", strings(&flags));
+    for (name, unit, col) in extra {
+        push(name, unit, col);
+    }
     let typed: Vec<(&str, arrow::datatypes::DataType)> = names
         .iter()
         .zip(&cols)

@@ -119,6 +119,11 @@ impl Pipeline {
     }
 
     /// The pipeline's `procedure`, checked (an error names the file).
+    /// `[trust] model`: the trust model folder the simulating stages use.
+    pub fn trust_model(&self) -> Option<PathBuf> {
+        self.file.trust.as_ref().and_then(|t| t.model.clone())
+    }
+
     pub fn procedure(&self) -> Result<Option<crate::simulate::procedure::Procedure>> {
         self.file
             .procedure
@@ -180,6 +185,7 @@ impl Pipeline {
             .map_err(|e| Error::file(path, e.to_string()))?;
         if let Some(t) = file.trust.as_mut() {
             t.evidence = t.evidence.iter().map(|e| resolve(e.as_path())).collect();
+            t.model = t.model.as_deref().map(resolve);
         }
         let vehicle_path = resolve(&file.vehicle);
         let out_dir = match &file.out {

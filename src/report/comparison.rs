@@ -39,6 +39,9 @@ pub fn section(dir: &Path, index: usize) -> Result<Section> {
         measured.join(", "),
         serde_json::to_string(&j.alignment_lags_s).unwrap_or_default()
     ));
+    if let Some(t) = &j.trust {
+        crate::report::statement::statement_table(&mut sec, &t.statement, t.measured_error_pct);
+    }
     let fuel = &j.cycle_fuel_l;
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     sec.key_values(

@@ -370,6 +370,18 @@ pub fn ranking_section(dir: &Path, index: usize) -> Result<Section> {
         .and_then(|c| c.as_array())
         .cloned()
         .unwrap_or_default();
+    for c in &candidates {
+        if let Some(t) = c
+            .get("trust")
+            .and_then(|t| serde_json::from_value::<crate::trust::file::TrustRecord>(t.clone()).ok())
+        {
+            sec.paragraph(&format!(
+                "Candidate {}:",
+                c.get("name").and_then(|n| n.as_str()).unwrap_or("?")
+            ));
+            crate::report::statement::statement_table(&mut sec, &t, None);
+        }
+    }
     let mut rows = Vec::new();
     for c in &candidates {
         let factors = c

@@ -47,6 +47,9 @@ pub fn section(dir: &Path, index: usize) -> Result<Section> {
         ),
     );
     sec.paragraph(&format!("From {}.", dir.display()));
+    if let Some(t) = &file.trust {
+        crate::report::statement::statement_table(&mut sec, t, None);
+    }
     sec.key_values(
         "Cycle-integrated quantities (thesis table 3.2)",
         &[

@@ -12,9 +12,9 @@ use arrow::datatypes::{DataType, Field, Schema};
 use serde_json::{json, Map, Value};
 
 use crate::compare::file::{
-    finite, CompareFile, CycleRecord, ExclusionRecord, FileRef, FuelDeviation, IntegratedRecord,
-    MeasuredFileRecord, MetricsRecord, OptionsRecord, QuantityRecord, RepeatRecord, SignalRecord,
-    SimulatedValue, COMPARE_VERSION,
+    finite, CompareFile, CompareTrust, CycleRecord, ExclusionRecord, FileRef, FuelDeviation,
+    IntegratedRecord, MeasuredFileRecord, MetricsRecord, OptionsRecord, QuantityRecord,
+    RepeatRecord, SignalRecord, SimulatedValue, COMPARE_VERSION,
 };
 use crate::compare::phases::{locate, phase_records, weighted, PhaseRecord, WeightedRecord};
 use crate::compare::{
@@ -29,6 +29,7 @@ use crate::io::versioned::VersionedFile;
 use crate::measured::{load_measured, ChannelMap, Fill, MeasuredData};
 use crate::simulate::procedure::Procedure;
 use crate::simulate::{simulate_with, Simulation};
+use crate::stage::trust_use::TrustUse;
 use crate::strategy_config::StrategyConfig;
 use crate::vehicle::{resolve_strategy, Factor, Vehicle};
 
@@ -55,6 +56,9 @@ pub struct Options {
     pub mre_floor_frac: f64,
     /// Cut the comparison into this procedure's phases (bags).
     pub procedure: Option<Procedure>,
+    /// A `trust fit` folder: compare.json carries its statement, made
+    /// before looking at the test, beside the measured error.
+    pub trust: Option<PathBuf>,
     pub force: bool,
 }
 
@@ -75,6 +79,8 @@ pub struct Ran {
     pub phases: Option<Vec<PhaseRecord>>,
     pub weighted: Option<WeightedRecord>,
     pub notes: Vec<String>,
+    /// `--trust`'s statement and the measured error.
+    pub trust: Option<CompareTrust>,
     /// compare.json, metrics.parquet, aligned.parquet.
     pub outputs: [PathBuf; 3],
 }
@@ -192,6 +198,7 @@ fn plan(args: &Options) -> Result<(crate::stage::Plan, Prepared)> {
     for f in &files {
         fingerprint = fingerprint.part("measured", &f.sha256);
     }
+    let fingerprint = TrustUse::fingerprint(fingerprint, args.trust.as_deref())?;
     let hash = fingerprint.hex();
     let (json_path, metrics_path, aligned_path) = outputs(&args.out);
     let plan = crate::stage::Plan {
@@ -327,8 +334,21 @@ fn run_planned(args: &Options, p: Prepared, out: &crate::stage::Staging) -> Resu
         ));
     }
 
+    let trust = match &args.trust {
+        Some(dir) => Some(compare_trust(
+            &TrustUse::load(dir)?,
+            args,
+            &cycle,
+            sim.summary.fuel_l_per_100km,
+            &comparison,
+            phases.as_deref(),
+            weighted,
+        )?),
+        None => None,
+    };
     let report = Report {
         args,
+
         hash: &hash,
         vehicle: &vehicle,
         cycle: &cycle,
@@ -341,6 +361,7 @@ fn run_planned(args: &Options, p: Prepared, out: &crate::stage::Staging) -> Resu
         notes: &notes,
         phases: phases.as_deref(),
         weighted,
+        trust: trust.as_ref(),
     };
     let (json_path, metrics_path, aligned_path) = outputs(&args.out);
     write_aligned(&out.path(&aligned_path), &report)?;
@@ -357,8 +378,63 @@ fn run_planned(args: &Options, p: Prepared, out: &crate::stage::Staging) -> Resu
         phases,
         weighted,
         notes,
+        trust,
         outputs: [json_path, metrics_path, aligned_path],
     }))
+}
+
+/// The statement about a comparison's simulation, made from the
+/// simulation alone (the vehicle file, its factors and the simulated fuel:
+/// the reported phase's where the procedure reports one, the EPA-weighted
+/// one for the FTP), then set beside the test's error of the same figure.
+/// The test is the procedure's (`epa-hwfet` → the evidence's `hwfet`),
+/// else the cycle's name (`measured:<file stem>`, which no evidence has:
+/// give `--procedure` to say which test the file is).
+fn compare_trust(
+    t: &TrustUse,
+    args: &Options,
+    cycle: &Cycle,
+    simulated_l_per_100km: f64,
+    comparison: &Comparison,
+    phases: Option<&[PhaseRecord]>,
+    weighted: Option<WeightedRecord>,
+) -> Result<CompareTrust> {
+    let reported: Vec<&PhaseRecord> = phases
+        .unwrap_or_default()
+        .iter()
+        .filter(|p| p.reported && p.simulated.is_some())
+        .collect();
+    let (fuel, measured_error_pct, from) = match (weighted, reported.as_slice()) {
+        (Some(w), _) => (
+            w.simulated_fuel_l_per_100km,
+            Some(w.deviation_pct),
+            "weighted_fuel_l_per_100km".to_string(),
+        ),
+        (None, [one]) => (
+            one.simulated
+                .as_ref()
+                .and_then(|s| s.fuel_l_per_100km)
+                .unwrap_or(simulated_l_per_100km),
+            one.fuel_deviation_pct,
+            format!("phases[{}]", one.name),
+        ),
+        _ => (
+            simulated_l_per_100km,
+            comparison.quantity("fuel_l").and_then(|f| f.deviation_pct),
+            "cycle_fuel_l".to_string(),
+        ),
+    };
+    let test = args.procedure.map_or(cycle.name.as_str(), |p| p.name());
+    let statement = t.statement_for_vehicle(&args.vehicle, &args.factors, fuel, test)?;
+    let measured_error_pct = measured_error_pct.filter(|e| e.is_finite());
+    Ok(CompareTrust {
+        within_interval: measured_error_pct
+            .map(|e| statement.interval_lo_pct <= e && e <= statement.interval_hi_pct),
+        accurate: measured_error_pct.map(|e| e.abs() <= statement.tolerance_pct),
+        statement,
+        measured_error_pct,
+        measured_error_from: from,
+    })
 }
 
 fn read_bytes(path: &Path, what: &str) -> Result<Vec<u8>> {
@@ -380,6 +456,7 @@ struct Report<'a> {
     notes: &'a [String],
     phases: Option<&'a [PhaseRecord]>,
     weighted: Option<WeightedRecord>,
+    trust: Option<&'a CompareTrust>,
 }
 
 impl Report<'_> {
@@ -567,6 +644,7 @@ impl Report<'_> {
             vehicle_input_hash: self.vehicle.input_hash.clone(),
             vehicle_source: self.vehicle.source.display().to_string(),
             weighted_fuel_l_per_100km: self.weighted,
+            trust: self.trust.cloned(),
         }
     }
 

@@ -14,10 +14,11 @@ use std::path::{Path, PathBuf};
 
 use super::{execute, Fingerprint, Plan, Scope, Stage, Staging};
 use crate::error::{Error, Result};
-use crate::fleet::output::{write_table_file, FleetFile};
+use crate::fleet::output::{write_table_file_with, FleetFile};
 use crate::fleet::{self, FleetRun, Inputs, Preparation};
 use crate::io::versioned::VersionedFile;
 use crate::pipeline::Pipeline;
+use crate::stage::trust_use::{road_load_at, TrustRecord, TrustUse};
 
 /// What the stage is asked to do.
 #[derive(Debug, Clone)]
@@ -27,6 +28,9 @@ pub struct Options {
     pub out: Option<PathBuf>,
     /// Simulation threads (default: every core).
     pub jobs: Option<usize>,
+    /// A `trust fit` folder (default: the pipeline's `[trust] model`):
+    /// every row of fleet.parquet gets its statement.
+    pub trust: Option<PathBuf>,
     pub force: bool,
 }
 
@@ -35,6 +39,8 @@ pub struct Options {
 pub struct Ran {
     pub run: Box<FleetRun>,
     pub file: Box<FleetFile>,
+    /// `--trust`: the statement of every row of `run.rows`.
+    pub trust: Option<Vec<TrustRecord>>,
 }
 
 /// What the stage did.
@@ -66,7 +72,9 @@ pub fn run(
     })?;
     let out = args.out.clone().unwrap_or_else(|| p.out_dir.clone());
     let jobs = super::jobs(args.jobs)?;
+    let trust = args.trust.clone().or_else(|| p.trust_model());
     let stage = Fleet {
+        trust,
         args,
         pipeline: p,
         spec,
@@ -83,6 +91,7 @@ pub fn run(
 }
 
 struct Fleet<'a> {
+    trust: Option<PathBuf>,
     args: &'a Options,
     pipeline: Pipeline,
     spec: fleet::FleetSpec,
@@ -114,6 +123,7 @@ impl Stage for Fleet<'_> {
         for pr in &inputs.procedures {
             fp = fp.part(&format!("procedure:{}", pr.name), pr.fingerprint());
         }
+        let fp = TrustUse::fingerprint(fp, self.trust.as_deref())?;
         let hash = fp.hex();
         let prep = fleet::prepare(&inputs)?;
         let (table_path, json_path, vehicles_dir) = outputs(&self.out);
@@ -159,12 +169,21 @@ impl Stage for Fleet<'_> {
                 text.as_bytes(),
             )?;
         }
-        write_table_file(&staged.path(&table_path), &run, &hash)?;
+        let trust = match &self.trust {
+            Some(dir) => Some(statements(&TrustUse::load(dir)?, &run)?),
+            None => None,
+        };
+        let extra = match &trust {
+            Some(t) => trust_columns(t),
+            None => Vec::new(),
+        };
+        write_table_file_with(&staged.path(&table_path), &run, &hash, extra)?;
         let file = FleetFile::of(&run, &hash, &self.args.pipeline);
         file.write(&staged.path(&json_path))?;
         Ok(Ran {
             run: Box::new(run),
             file: Box::new(file),
+            trust,
         })
     }
 }
@@ -184,4 +203,77 @@ fn remove_stale_vehicle_files(out: &Path, run: &FleetRun) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The statement about every row of a fleet run, from the features the
+/// row's vehicle has in `fleet.parquet` (every key, numeric and as text,
+/// the groups, `power_to_mass_w_per_kg`, `fuel_sim_l_per_100km`,
+/// `road_load_50mph_n`); the test is `test/phase`, as the evidence reader
+/// names it.
+pub fn statements(t: &TrustUse, run: &FleetRun) -> Result<Vec<TrustRecord>> {
+    let spec = &run.spec;
+    run.rows
+        .iter()
+        .map(|r| {
+            let v = &run.vehicles[r.vehicle];
+            let mut numeric = std::collections::BTreeMap::new();
+            let mut categorical = std::collections::BTreeMap::new();
+            for (k, value) in spec.keys.iter().zip(&v.values) {
+                if let Some(x) = value.as_number() {
+                    numeric.insert(k.key.clone(), x);
+                }
+                categorical.insert(k.key.clone(), value.text());
+            }
+            for (g, value) in spec.groups.iter().zip(&v.groups) {
+                categorical.insert(g.name.clone(), value.clone());
+            }
+            numeric.insert("power_to_mass_w_per_kg".into(), v.power_to_mass_w_per_kg);
+            numeric.insert("fuel_sim_l_per_100km".into(), r.fuel_sim_l_per_100km);
+            if let Some(f) = road_load_at(
+                numeric.get("road_load.f0_n").copied(),
+                numeric.get("road_load.f1_n_per_mps").copied(),
+                numeric.get("road_load.f2_n_per_mps2").copied(),
+            ) {
+                numeric.insert("road_load_50mph_n".into(), f);
+            }
+            let test = &spec.tests[r.test].name;
+            let test = if r.phase.is_empty() {
+                test.clone()
+            } else {
+                format!("{test}/{}", r.phase)
+            };
+            let context = format!("--trust {}: fleet vehicle {}", t.path.display(), v.id);
+            t.statement(&test, &numeric, &categorical, &context)
+        })
+        .collect()
+}
+
+/// The statement's columns of `fleet.parquet`, one value per row.
+fn trust_columns(t: &[TrustRecord]) -> Vec<(String, &'static str, arrow::array::ArrayRef)> {
+    use arrow::array::{ArrayRef, Float64Array, StringArray};
+    use std::sync::Arc;
+    let num = |f: fn(&TrustRecord) -> f64| -> ArrayRef {
+        Arc::new(Float64Array::from(t.iter().map(f).collect::<Vec<_>>()))
+    };
+    vec![
+        (
+            "expected_error_pct".into(),
+            "%",
+            num(|r| r.expected_error_pct),
+        ),
+        ("interval_lo_pct".into(), "%", num(|r| r.interval_lo_pct)),
+        ("interval_hi_pct".into(), "%", num(|r| r.interval_hi_pct)),
+        (
+            "p_within_tolerance".into(),
+            "-",
+            num(|r| r.p_within_tolerance),
+        ),
+        (
+            "trust_verdict".into(),
+            "-",
+            Arc::new(StringArray::from_iter_values(
+                t.iter().map(|r| r.trust_verdict.as_str()),
+            )),
+        ),
+    ]
 }

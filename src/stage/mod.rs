@@ -38,6 +38,7 @@ pub mod sensitivity;
 pub mod simulate;
 pub mod strategies;
 pub mod trust;
+pub mod trust_use;
 pub mod validate;
 
 use std::path::{Path, PathBuf};

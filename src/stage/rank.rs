@@ -55,6 +55,9 @@ pub struct Options {
     pub strategy: Option<String>,
     pub pipeline: Option<PathBuf>,
     pub reliable_if: Option<String>,
+    /// A `trust fit` folder (default: the pipeline's `[trust] model`):
+    /// every candidate gets its statement.
+    pub trust: Option<PathBuf>,
     pub out: PathBuf,
     pub force: bool,
 }
@@ -135,6 +138,9 @@ pub struct CandidateRanking {
     pub factor_ranges: BTreeMap<String, FactorCheck>,
     /// Hash of the candidate's simulation inputs (vehicle, factors, cycle, strategy).
     pub simulation_hash: String,
+    /// `--trust DIR`: the statement about the candidate's simulation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trust: Option<crate::stage::trust_use::TrustRecord>,
 }
 
 /// A ranked candidate with its per-step fuel rates (`ranking.parquet`).
@@ -153,6 +159,7 @@ struct Inputs {
     strategy: Option<String>,
     candidates: Vec<RankCandidate>,
     rule: ReliableIf,
+    trust: Option<PathBuf>,
 }
 
 fn inputs(args: &Options) -> Result<Inputs> {
@@ -221,12 +228,17 @@ fn inputs(args: &Options) -> Result<Inputs> {
             .map(|p| p.file.rank.reliable_if)
             .unwrap_or_default(),
     };
+    let trust = args
+        .trust
+        .clone()
+        .or_else(|| pipeline.as_ref().and_then(|p| p.trust_model()));
     Ok(Inputs {
         vehicle,
         cycle,
         strategy,
         candidates,
         rule,
+        trust,
     })
 }
 
@@ -302,6 +314,7 @@ fn rank_one(model: &Model, cycle: &Cycle, p: Candidate, rule: ReliableIf) -> Res
             .collect(),
         factor_ranges: fchecks.into_iter().map(|f| (f.name.clone(), f)).collect(),
         simulation_hash: hash,
+        trust: None,
     };
     Ok(Ranked {
         ranking,
@@ -367,6 +380,7 @@ fn plan(args: &Options) -> Result<(Plan, Prepared)> {
     for p in &prepared {
         fingerprint = fingerprint.part(&p.candidate.name, &p.hash);
     }
+    let fingerprint = super::trust_use::TrustUse::fingerprint(fingerprint, plan.trust.as_deref())?;
     let hash = fingerprint.hex();
     let (json_path, table_path) = outputs(&args.out);
     let stage = Plan {
@@ -404,9 +418,31 @@ fn rank(args: &Options, p: Prepared, out: &Staging) -> Result<Ran> {
         hash,
     } = p;
     let (json_path, table_path) = outputs(&args.out);
+    let trust = plan
+        .trust
+        .as_deref()
+        .map(super::trust_use::TrustUse::load)
+        .transpose()?;
     let ranked: Vec<Ranked> = prepared
         .into_iter()
-        .map(|p| rank_one(&model, &cycle, p, plan.rule))
+        .map(|p| {
+            let mut r = rank_one(&model, &cycle, p, plan.rule)?;
+            if let Some(t) = &trust {
+                let factors: Vec<Factor> = r
+                    .ranking
+                    .factors
+                    .iter()
+                    .map(|(n, v)| Factor::new(n.clone(), *v))
+                    .collect();
+                r.ranking.trust = Some(t.statement_for_vehicle(
+                    &plan.vehicle,
+                    &factors,
+                    r.ranking.fuel_l_per_100km,
+                    &cycle.name,
+                )?);
+            }
+            Ok(r)
+        })
         .collect::<Result<_>>()?;
 
     write_table_file(&out.path(&table_path), &ranked, &hash, &model_sha)?;

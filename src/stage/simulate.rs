@@ -63,120 +63,26 @@ pub struct SummaryFile {
     pub trust: Option<TrustRecord>,
 }
 
-/// The trust statement about a simulation, as `summary.json` holds it.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct TrustRecord {
-    /// The `trust.json` it came from and its SHA-256.
-    pub model: String,
-    pub model_sha256: String,
-    pub level: f64,
-    pub tolerance_pct: f64,
-    pub expected_error_pct: f64,
-    #[serde(deserialize_with = "crate::io::versioned::nan_if_null")]
-    pub interval_lo_pct: f64,
-    #[serde(deserialize_with = "crate::io::versioned::nan_if_null")]
-    pub interval_hi_pct: f64,
-    pub p_within_tolerance: f64,
-    pub trust_verdict: crate::trust::Verdict,
-    /// Levels or a test the evidence never had.
-    pub unseen: Vec<String>,
-}
+pub use super::trust_use::TrustRecord;
 
-/// The value of a dotted key of a vehicle file's TOML (the first element
-/// of a list of numbers).
-fn dotted_value(doc: &toml::Value, key: &str) -> Option<f64> {
-    let mut node = doc;
-    for part in key.split('.') {
-        node = node.as_table()?.get(part)?;
-    }
-    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
-    match node {
-        toml::Value::Array(items) => items.first().and_then(num),
-        v => num(v),
-    }
-}
-
-/// The trust statement of a simulation: its features are the vehicle
-/// file's dotted keys (factors applied; text keys for categorical
-/// features), the scale factors (1 unless given), `fuel_sim_l_per_100km`
-/// and `power_to_mass_w_per_kg` (rated power over test mass); the test is
-/// the cycle. A feature the
-/// model needs and the simulation lacks is an error naming it.
+/// The trust statement of a simulation (`stage::trust_use`): its features
+/// are the vehicle file's dotted keys (factors applied; text keys for
+/// categorical features), the scale factors (1 unless given),
+/// `fuel_sim_l_per_100km`, `power_to_mass_w_per_kg` and
+/// `road_load_50mph_n`; the test is the cycle. A feature the model needs
+/// and the simulation lacks is an error naming it.
 pub fn trust_statement(
     dir: &Path,
     vehicle_path: &Path,
     factors: &[Factor],
     summary: &Summary,
 ) -> Result<TrustRecord> {
-    let file = super::trust::read_model(dir)?;
-    let model_path = dir.join(super::trust::MODEL_NAME);
-    let text = crate::io::input::read_text(vehicle_path, "vehicle file")?;
-    // The vehicle loaded already, so it parses; no excerpt of it is shown.
-    let mut doc: toml::Value = toml::from_str(&text)
-        .map_err(|_| crate::error::Error::file(vehicle_path, "not a TOML vehicle file"))?;
-    for f in factors.iter().filter(|f| f.name.contains('.')) {
-        let _ = crate::vehicle::set_dotted_key(&mut doc, &f.name, f.value);
-    }
-    let mut numeric = std::collections::BTreeMap::new();
-    for feature in &file.model.encoding.numeric {
-        let name = feature.name.as_str();
-        let value = if name == "fuel_sim_l_per_100km" {
-            Some(summary.fuel_l_per_100km)
-        } else if crate::vehicle::SCALE_FACTORS.contains(&name) {
-            Some(
-                factors
-                    .iter()
-                    .find(|f| f.name == name)
-                    .map_or(1.0, |f| f.value),
-            )
-        } else if name == "power_to_mass_w_per_kg" {
-            // Rated power over test mass, as the fleet stage writes it.
-            dotted_value(&doc, "engine.rated_power_kw")
-                .zip(dotted_value(&doc, "body.test_mass_kg"))
-                .map(|(p, m)| 1000.0 * p / m)
-        } else if name.contains('.') {
-            dotted_value(&doc, name)
-        } else {
-            None
-        };
-        if let Some(v) = value {
-            numeric.insert(name.to_string(), v);
-        }
-    }
-    let mut categorical = std::collections::BTreeMap::new();
-    for feature in &file.model.encoding.categorical {
-        let mut node = Some(&doc);
-        for part in feature.name.split('.') {
-            node = node.and_then(|n| n.as_table()).and_then(|t| t.get(part));
-        }
-        if let Some(text) = node.and_then(|v| v.as_str()) {
-            categorical.insert(feature.name.clone(), text.to_string());
-        }
-    }
-    let context = format!(
-        "--trust {}: simulating {}",
-        model_path.display(),
-        vehicle_path.display()
-    );
-    let (num, cat) = file.model.features_of(&numeric, &categorical, &context)?;
-    let st = file.model.predict(&crate::trust::features::RawFeatures {
-        test: &summary.cycle,
-        numeric: &num,
-        categorical: &cat,
-    });
-    Ok(TrustRecord {
-        model: model_path.display().to_string(),
-        model_sha256: crate::io::hash::sha256_file(&model_path)
-            .map_err(|e| crate::error::Error::io(format!("reading {}", model_path.display()), e))?,
-        level: file.model.settings.level,
-        tolerance_pct: file.model.settings.tolerance_pct,
-        expected_error_pct: st.expected_error_pct,
-        interval_lo_pct: st.interval_lo_pct,
-        interval_hi_pct: st.interval_hi_pct,
-        p_within_tolerance: st.p_within_tolerance,
-        trust_verdict: st.verdict,
-        unseen: st.unseen,
-    })
+    super::trust_use::TrustUse::load(dir)?.statement_for_vehicle(
+        vehicle_path,
+        factors,
+        summary.fuel_l_per_100km,
+        &summary.cycle,
+    )
 }
 
 impl VersionedFile for SummaryFile {
@@ -326,12 +232,17 @@ impl Stage for Options {
         let (trace_path, summary_path) = outputs(&self.out);
         let hash = p.fingerprint;
         let trust = match &self.trust {
-            Some(dir) => Some(trust_statement(
-                dir,
-                &self.vehicle,
-                &self.factors,
-                &sim.summary,
-            )?),
+            // The test is the procedure's (`epa-hwfet` → the evidence's
+            // `hwfet`), else the cycle's.
+            Some(dir) => Some(
+                super::trust_use::TrustUse::load(dir)?.statement_for_vehicle(
+                    &self.vehicle,
+                    &self.factors,
+                    sim.summary.fuel_l_per_100km,
+                    self.procedure
+                        .map_or(sim.summary.cycle.as_str(), |p| p.name()),
+                )?,
+            ),
             None => None,
         };
         write_trace(&out.path(&trace_path), &sim, &p.vehicle, &hash)?;

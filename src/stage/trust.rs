@@ -146,7 +146,7 @@ impl Stage for Options {
             )?),
             Action::Validate => None,
         };
-        let summary = evidence_summary(&ev, &self.spec.evidence, &read.error_column)?;
+        let summary = evidence_summary(&ev, &self.spec.evidence)?;
         let hash = self.plan()?.0.fingerprint;
         write_table_file(
             &out.path(&self.out.join(TABLE_NAME)),
@@ -187,11 +187,7 @@ impl Stage for Options {
     }
 }
 
-fn evidence_summary(
-    ev: &Evidence,
-    paths: &[PathBuf],
-    error_column: &str,
-) -> Result<EvidenceSummary> {
+fn evidence_summary(ev: &Evidence, paths: &[PathBuf]) -> Result<EvidenceSummary> {
     let files = paths
         .iter()
         .enumerate()
@@ -201,6 +197,7 @@ fn evidence_summary(
                 sha256: sha256_file(p)
                     .map_err(|e| Error::io(format!("reading {}", p.display()), e))?,
                 rows: ev.rows.iter().filter(|r| r.source == i).count(),
+                error_column: ev.error_columns[i].clone(),
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -216,7 +213,11 @@ fn evidence_summary(
     tests.dedup();
     Ok(EvidenceSummary {
         files,
-        error_column: error_column.to_string(),
+        error_column: {
+            let mut c = ev.error_columns.clone();
+            c.dedup();
+            c.join(", ")
+        },
         numeric_features: ev.numeric_names.clone(),
         categorical_features: ev.categorical_names.clone(),
         modes: ev.modes.clone(),

@@ -4,8 +4,11 @@
 //! (docs/trust.md, "The evidence's columns").
 //!
 //! Required columns: `vehicle_id` (text), the cycle (`cycle`, or the fleet
-//! stage's `test`; text) and the signed error in % (`error_pct` unless told
-//! otherwise; for `fleet.parquet` its out-of-fold error). Optional: `phase` (text; the test is then
+//! stage's `test`; text) and the signed error in %: the column told
+//! (`--error-column`, `[trust] error_column`), or by default per file
+//! `error_oof_pct` where the file has it (the fleet stage's out-of-fold
+//! error: technology constants fitted without the car's make) and
+//! `error_pct` otherwise ([`DEFAULT_ERROR_COLUMNS`]). Optional: `phase` (text; the test is then
 //! `cycle/phase`), the group (`manufacturer` or `Vehicle Manufacturer
 //! Name`; without one, the make: the vehicle id up to its first " | "),
 //! `<mode>_verdict` of every thesis-score mode (compared as baselines), and
@@ -21,6 +24,9 @@ use polars::prelude::{DataFrame, DataType};
 use super::features::RawFeatures;
 use crate::error::{Error, Result};
 use crate::io::frame::{f64_column, has_column, read_parquet, str_column};
+
+/// 50 mph in m/s.
+const ROAD_LOAD_SPEED_MPS: f64 = 50.0 * crate::units::MPS_PER_MPH;
 
 /// Numeric features a simulation has without a test, by their column names
 /// (`validate`'s map keys and simulated fuel; the fleet stage's spec-row
@@ -50,6 +56,23 @@ pub const NUMERIC_FEATURES: &[&str] = &[
     "power_to_mass_w_per_kg",
 ];
 
+/// A feature a table without it gets from its columns: the road load at
+/// 50 mph, `road_load_50mph_n` = F0 + F1·v + F2·v² from the fleet stage's
+/// (and validate's) coast-down coefficients; a simulation computes it the
+/// same way (`stage::trust_use::road_load_at`).
+pub const ROAD_LOAD_50MPH: &str = "road_load_50mph_n";
+const ROAD_LOAD_COLUMNS: [&str; 3] = [
+    "road_load.f0_n",
+    "road_load.f1_n_per_mps",
+    "road_load.f2_n_per_mps2",
+];
+
+/// The table has the column, or can derive it.
+fn has_feature(df: &DataFrame, name: &str) -> bool {
+    has_column(df, name)
+        || (name == ROAD_LOAD_50MPH && ROAD_LOAD_COLUMNS.iter().all(|c| is_numeric(df, c)))
+}
+
 /// Categorical features (text columns).
 pub const CATEGORICAL_FEATURES: &[&str] = &[
     "gearbox_kind",
@@ -69,11 +92,17 @@ pub const MODE_FEATURE_SUFFIXES: &[&str] =
 /// Group columns, in order of preference.
 pub const GROUP_COLUMNS: &[&str] = &["manufacturer", "Vehicle Manufacturer Name"];
 
+/// The error columns a file is read by when none is told, in order of
+/// preference: the out-of-fold error first, so that a trust figure never
+/// counts on errors of constants fitted on the same cars.
+pub const DEFAULT_ERROR_COLUMNS: &[&str] = &["error_oof_pct", "error_pct"];
+
 /// How to read the evidence.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReadOptions {
-    /// The signed error column, %.
-    pub error_column: String,
+    /// The signed error column, %; `None`: per file the first of
+    /// [`DEFAULT_ERROR_COLUMNS`] it has.
+    pub error_column: Option<String>,
     /// The features; `None`: the defaults every file has.
     pub features: Option<Vec<String>>,
 }
@@ -81,7 +110,7 @@ pub struct ReadOptions {
 impl Default for ReadOptions {
     fn default() -> Self {
         ReadOptions {
-            error_column: "error_pct".into(),
+            error_column: None,
             features: None,
         }
     }
@@ -96,6 +125,8 @@ pub struct Evidence {
     pub modes: Vec<String>,
     /// The evidence files, as given.
     pub sources: Vec<String>,
+    /// The error column read from each source.
+    pub error_columns: Vec<String>,
     pub rows: Vec<EvidenceRow>,
 }
 
@@ -127,8 +158,8 @@ impl EvidenceRow {
 }
 
 /// A column a new simulation cannot have (it comes from the test).
-fn is_test_quantity(name: &str, error_column: &str) -> bool {
-    name == error_column
+fn is_test_quantity(name: &str, error_column: Option<&str>) -> bool {
+    Some(name) == error_column
         || name.contains("measured")
         || name.starts_with("error")
         || name == "accurate"
@@ -157,8 +188,16 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
         .iter()
         .map(|p| read_parquet(p))
         .collect::<Result<_>>()?;
+    let mut error_columns = Vec::with_capacity(frames.len());
     for (df, p) in frames.iter().zip(paths) {
-        for c in ["vehicle_id", opts.error_column.as_str()] {
+        let error_column = match &opts.error_column {
+            Some(c) => c.clone(),
+            None => DEFAULT_ERROR_COLUMNS
+                .iter()
+                .find(|c| has_column(df, c))
+                .map_or_else(|| DEFAULT_ERROR_COLUMNS[1].to_string(), |c| c.to_string()),
+        };
+        for c in ["vehicle_id", error_column.as_str()] {
             if !has_column(df, c) {
                 return Err(Error::column(
                     p,
@@ -167,6 +206,7 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
                 ));
             }
         }
+        error_columns.push(error_column);
         if !CYCLE_COLUMNS.iter().any(|c| has_column(df, c)) {
             return Err(Error::column(
                 p,
@@ -188,7 +228,7 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
     let names: Vec<String> = match &opts.features {
         Some(list) => {
             for name in list {
-                if is_test_quantity(name, &opts.error_column) {
+                if is_test_quantity(name, opts.error_column.as_deref()) {
                     return Err(Error::column(
                         &paths[0],
                         name,
@@ -196,7 +236,7 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
                     ));
                 }
                 for (df, p) in frames.iter().zip(paths) {
-                    if !has_column(df, name) {
+                    if !has_feature(df, name) {
                         return Err(Error::column(
                             p,
                             name,
@@ -218,16 +258,18 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
             }
             candidates
                 .into_iter()
-                .filter(|c| frames.iter().all(|df| has_column(df, c)))
+                .filter(|c| frames.iter().all(|df| has_feature(df, c)))
                 .collect()
         }
     };
     let first = &frames[0];
-    let (numeric_names, categorical_names): (Vec<String>, Vec<String>) =
-        names.iter().cloned().partition(|n| is_numeric(first, n));
+    let (numeric_names, categorical_names): (Vec<String>, Vec<String>) = names
+        .iter()
+        .cloned()
+        .partition(|n| is_numeric(first, n) || !has_column(first, n));
     for (df, p) in frames.iter().zip(paths) {
         for n in &numeric_names {
-            if !is_numeric(df, n) {
+            if has_column(df, n) && !is_numeric(df, n) {
                 return Err(Error::column(
                     p,
                     n,
@@ -245,7 +287,7 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
             df,
             p,
             source,
-            opts,
+            &error_columns[source],
             &numeric_names,
             &categorical_names,
             &modes,
@@ -282,6 +324,7 @@ pub fn read(paths: &[PathBuf], opts: &ReadOptions) -> Result<Evidence> {
         categorical_names,
         modes,
         sources: paths.iter().map(|p| p.display().to_string()).collect(),
+        error_columns,
         rows,
     })
 }
@@ -291,7 +334,7 @@ fn read_rows(
     df: &DataFrame,
     path: &Path,
     source: usize,
-    opts: &ReadOptions,
+    error_column: &str,
     numeric_names: &[String],
     categorical_names: &[String],
     modes: &[String],
@@ -330,7 +373,18 @@ fn read_rows(
         vec![true; df.height()]
     };
     let finite = |name: &str| -> Result<Vec<f64>> {
-        let v = f64_column(df, name, path)?;
+        let v = if !has_column(df, name) && name == ROAD_LOAD_50MPH {
+            let c: Vec<Vec<f64>> = ROAD_LOAD_COLUMNS
+                .iter()
+                .map(|c| f64_column(df, c, path))
+                .collect::<Result<_>>()?;
+            let v = ROAD_LOAD_SPEED_MPS;
+            (0..df.height())
+                .map(|i| c[0][i] + c[1][i] * v + c[2][i] * v * v)
+                .collect()
+        } else {
+            f64_column(df, name, path)?
+        };
         if let Some(i) = (0..v.len()).position(|i| keep[i] && !v[i].is_finite()) {
             return Err(Error::column(
                 path,
@@ -343,7 +397,7 @@ fn read_rows(
         }
         Ok(v)
     };
-    let error = finite(&opts.error_column)?;
+    let error = finite(error_column)?;
     let numeric: Vec<Vec<f64>> = numeric_names
         .iter()
         .map(|n| finite(n))

@@ -1,9 +1,12 @@
 //! The design a trust model sees: numeric features standardised on the
 //! training rows (a constant one contributes nothing), categorical features
 //! one-hot, and the test (cycle and phase) as indicators of every test but
-//! the first (the reference; the ridge leaves them unpenalised). The same encoding turns a new
-//! simulation into a design vector, and says which of its levels the
-//! evidence never had.
+//! the first (the reference; the ridge leaves them unpenalised). With
+//! `interactions`, every feature column is repeated once per test but the
+//! reference, times that test's indicator (penalised, so a test's slope
+//! departs from the shared one only as far as the evidence carries it).
+//! The same encoding turns a new simulation into a design vector, and says
+//! which of its levels the evidence never had.
 
 use serde::{Deserialize, Serialize};
 
@@ -30,6 +33,9 @@ pub struct Encoding {
     pub categorical: Vec<Categorical>,
     /// The tests of the training rows, sorted.
     pub tests: Vec<String>,
+    /// Feature × test interaction columns in the design.
+    #[serde(default)]
+    pub interactions: bool,
 }
 
 /// One row's raw features, aligned with the evidence's feature names.
@@ -105,12 +111,26 @@ impl Encoding {
             numeric,
             categorical,
             tests,
+            interactions: false,
+        }
+    }
+
+    /// This encoding with feature × test interactions (or without).
+    pub fn with_interactions(self, interactions: bool) -> Encoding {
+        Encoding {
+            interactions,
+            ..self
         }
     }
 
     /// Length of a design vector.
     pub fn design_len(&self) -> usize {
-        self.domain_len() + self.test_columns()
+        let interactions = if self.interactions {
+            self.domain_len() * self.test_columns()
+        } else {
+            0
+        };
+        self.domain_len() + interactions + self.test_columns()
     }
 
     /// The test indicators at the end of a design vector (every test but
@@ -150,15 +170,22 @@ impl Encoding {
                 unseen.push(format!("{} = {level}", c.name));
             }
         }
-        let mut design = domain.clone();
-        let mut found = false;
-        for (k, t) in self.tests.iter().enumerate() {
-            let hit = t == row.test;
-            found |= hit;
-            if k > 0 {
-                design.push(if hit { 1.0 } else { 0.0 });
+        let mut design = Vec::with_capacity(self.design_len());
+        design.extend_from_slice(&domain);
+        let indicators: Vec<f64> = self
+            .tests
+            .iter()
+            .skip(1)
+            .map(|t| if t == row.test { 1.0 } else { 0.0 })
+            .collect();
+        if self.interactions {
+            for &ind in &indicators {
+                design.extend(domain.iter().map(|x| x * ind));
             }
         }
+        // The test indicators last: the ridge leaves the last columns free.
+        design.extend_from_slice(&indicators);
+        let found = self.tests.iter().any(|t| t == row.test);
         if !found {
             unseen.push(format!("test = {}", row.test));
         }
@@ -212,5 +239,13 @@ mod tests {
         let x = e.encode(&new);
         assert_eq!(x.design, vec![2.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(x.unseen, vec!["drive = rwd", "test = us06"]);
+        // With interactions: the feature columns again times hwfet's
+        // indicator, before the indicator.
+        let i = e.clone().with_interactions(true);
+        let x = i.encode(&rows[0]);
+        assert_eq!(x.design, vec![-1.0, 0.0, 0.0, h, -1.0, 0.0, 0.0, h, 1.0]);
+        assert_eq!(x.design.len(), i.design_len());
+        let x = i.encode(&rows[1]);
+        assert_eq!(x.design, vec![1.0, 0.0, h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     }
 }

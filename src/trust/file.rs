@@ -29,12 +29,17 @@ pub struct EvidenceRecord {
     pub path: String,
     pub sha256: String,
     pub rows: usize,
+    /// The error column read from it (absent in files written before the
+    /// per-file choice: `EvidenceSummary::error_column`).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub error_column: String,
 }
 
 /// What the evidence held, in both files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvidenceSummary {
     pub files: Vec<EvidenceRecord>,
+    /// The error column of every file (`a, b` when they differ).
     pub error_column: String,
     pub numeric_features: Vec<String>,
     pub categorical_features: Vec<String>,
@@ -104,4 +109,26 @@ pub fn definitions() -> BTreeMap<String, String> {
     .into_iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))
     .collect()
+}
+
+/// The trust statement about a simulation, as the stages' files hold it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TrustRecord {
+    /// The `trust.json` it came from and its SHA-256.
+    pub model: String,
+    pub model_sha256: String,
+    pub level: f64,
+    pub tolerance_pct: f64,
+    /// The test (Mondrian class) the statement is about.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub test: String,
+    pub expected_error_pct: f64,
+    #[serde(deserialize_with = "crate::io::versioned::nan_if_null")]
+    pub interval_lo_pct: f64,
+    #[serde(deserialize_with = "crate::io::versioned::nan_if_null")]
+    pub interval_hi_pct: f64,
+    pub p_within_tolerance: f64,
+    pub trust_verdict: crate::trust::Verdict,
+    /// Levels or a test the evidence never had.
+    pub unseen: Vec<String>,
 }

@@ -71,6 +71,14 @@ pub struct Settings {
     /// is out of the domain.
     #[serde(default = "default_domain_quantile")]
     pub domain_quantile: f64,
+    /// Feature × test interactions in the error and spread models (each
+    /// test its own slopes, shrunk toward the shared ones).
+    #[serde(default)]
+    pub interactions: bool,
+    /// The error model's penalty with the lowest held-out error, not the
+    /// largest within one standard error of it.
+    #[serde(default)]
+    pub min_penalty: bool,
 }
 
 fn default_level() -> f64 {
@@ -106,6 +114,8 @@ impl Default for Settings {
             seed: default_seed(),
             neighbours: default_neighbours(),
             domain_quantile: default_domain_quantile(),
+            interactions: false,
+            min_penalty: false,
         }
     }
 }
@@ -292,7 +302,8 @@ pub struct Statement {
 /// Fits a trust model on the evidence rows `train` (indices into `ev.rows`).
 pub fn fit(ev: &Evidence, train: &[usize], s: &Settings) -> Result<TrustModel> {
     let raws: Vec<RawFeatures<'_>> = train.iter().map(|&i| ev.rows[i].raw()).collect();
-    let encoding = Encoding::fit(&ev.numeric_names, &ev.categorical_names, &raws);
+    let encoding = Encoding::fit(&ev.numeric_names, &ev.categorical_names, &raws)
+        .with_interactions(s.interactions);
     let enc: Vec<Encoded> = raws.iter().map(|r| encoding.encode(r)).collect();
     let x: Vec<&[f64]> = enc.iter().map(|e| e.design.as_slice()).collect();
     let y: Vec<f64> = train.iter().map(|&i| ev.rows[i].error_pct).collect();
@@ -310,7 +321,7 @@ pub fn fit(ev: &Evidence, train: &[usize], s: &Settings) -> Result<TrustModel> {
     }
     let folds = assign_folds_grouped(&groups, k, s.seed.wrapping_add(1))?;
     let free = encoding.test_columns();
-    let lambda_error = choose_lambda(&x, &y, &folds, k, free, true);
+    let lambda_error = choose_lambda(&x, &y, &folds, k, free, !s.min_penalty);
     let error_model = ridge(&x, &y, lambda_error, free);
     let abs_res: Vec<f64> = x
         .iter()
@@ -373,6 +384,9 @@ pub fn fit(ev: &Evidence, train: &[usize], s: &Settings) -> Result<TrustModel> {
                 })
                 .collect();
             let margins: Vec<(f64, bool)> = calib.iter().map(|c| (c.margin, c.accurate)).collect();
+            // The selection's unit is the make (so the vehicle): a row's
+            // p-value counts other makes' rows only.
+            let makes: Vec<u64> = rows.iter().map(|&j| groups[j]).collect();
             let own: Vec<f64> = rows
                 .iter()
                 .map(|&j| {
@@ -390,7 +404,11 @@ pub fn fit(ev: &Evidence, train: &[usize], s: &Settings) -> Result<TrustModel> {
                 test: t.clone(),
                 vehicles: per_vehicle.len(),
                 scores: calib,
-                selection_threshold: selection::threshold(&margins, s.false_reliable),
+                selection_threshold: selection::threshold_grouped(
+                    &margins,
+                    &makes,
+                    s.false_reliable,
+                ),
                 domain_threshold: domain::distance_quantile(&own, s.domain_quantile),
                 domain_reference: rows.iter().map(|&j| enc[j].domain.clone()).collect(),
             }
@@ -685,7 +703,7 @@ mod tests {
 /// [trust]
 /// evidence = ["../out/fleet_validation/validation.parquet"]
 /// # features = ["body.test_mass_kg", "ice_torque_scale"]   # default: docs/trust.md
-/// error_column = "error_pct"
+/// # error_column = "error_pct"   # default: error_oof_pct where a file has it, else error_pct
 /// level = 0.9
 /// tolerance_pct = 5.0
 /// false_reliable = 0.1
@@ -694,6 +712,9 @@ mod tests {
 /// seed = 1
 /// neighbours = 5
 /// domain_quantile = 0.99
+/// interactions = false    # feature × test interactions in the error and spread models
+/// min_penalty = false     # the error model's penalty of lowest held-out error (default: one-SE rule)
+/// # model = "../out/trust"   # a `trust fit` folder: simulate, compare, rank, fleet and run add its statement
 /// ```
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -710,6 +731,11 @@ pub struct TrustSpec {
     pub seed: Option<u64>,
     pub neighbours: Option<usize>,
     pub domain_quantile: Option<f64>,
+    pub interactions: Option<bool>,
+    pub min_penalty: Option<bool>,
+    /// A `trust fit` folder whose statement the simulating stages add
+    /// (their `--trust DIR`; relative to the pipeline file).
+    pub model: Option<std::path::PathBuf>,
 }
 
 impl TrustSpec {
@@ -735,6 +761,9 @@ impl TrustSpec {
             seed: pick(&self.seed, &over.seed),
             neighbours: pick(&self.neighbours, &over.neighbours),
             domain_quantile: pick(&self.domain_quantile, &over.domain_quantile),
+            interactions: pick(&self.interactions, &over.interactions),
+            min_penalty: pick(&self.min_penalty, &over.min_penalty),
+            model: pick(&self.model, &over.model),
         }
     }
 
@@ -749,15 +778,14 @@ impl TrustSpec {
             seed: self.seed.unwrap_or(d.seed),
             neighbours: self.neighbours.unwrap_or(d.neighbours),
             domain_quantile: self.domain_quantile.unwrap_or(d.domain_quantile),
+            interactions: self.interactions.unwrap_or(d.interactions),
+            min_penalty: self.min_penalty.unwrap_or(d.min_penalty),
         }
     }
 
     pub fn read_options(&self) -> evidence::ReadOptions {
         evidence::ReadOptions {
-            error_column: self
-                .error_column
-                .clone()
-                .unwrap_or_else(|| "error_pct".to_string()),
+            error_column: self.error_column.clone(),
             features: self.features.clone(),
         }
     }

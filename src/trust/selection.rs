@@ -66,21 +66,43 @@ pub fn select(candidates: &[f64], calibration: &[(f64, bool)], q: f64) -> Vec<bo
 
 /// The margin threshold of the verdict: BH at `q` over the calibration
 /// rows, each against the others; `None` when none is selected (nothing is
-/// reliable).
+/// reliable). Every row is its own unit ([`threshold_grouped`] with one
+/// group per row).
 pub fn threshold(calibration: &[(f64, bool)], q: f64) -> Option<f64> {
+    let groups: Vec<u64> = (0..calibration.len() as u64).collect();
+    threshold_grouped(calibration, &groups, q)
+}
+
+/// [`threshold`] with whole groups (makes, and so vehicles) as the unit: a
+/// row's p-value counts only the rows of *other* groups, as a new car's
+/// would (its make is not in the evidence when the statement is checked),
+/// so no car's or make's rows are on both sides of its own p-value:
+///
+/// ```text
+/// pⱼ = (1 + #{i : gᵢ ≠ gⱼ, i not accurate, mᵢ ≥ mⱼ}) / (1 + #{i : gᵢ ≠ gⱼ})
+/// ```
+///
+/// Rows of one make share its error (a make effect), so counting a row's
+/// own make would make its p-value small exactly where its make happens to
+/// be accurate, and the threshold too lenient for a make never seen.
+pub fn threshold_grouped(calibration: &[(f64, bool)], groups: &[u64], q: f64) -> Option<f64> {
     let n = calibration.len();
     if n < 2 {
         return None;
     }
+    debug_assert_eq!(groups.len(), n);
     let p: Vec<f64> = (0..n)
         .map(|j| {
             let (margin, _) = calibration[j];
-            let against = calibration
-                .iter()
-                .enumerate()
-                .filter(|&(i, (m, accurate))| i != j && !accurate && *m >= margin)
-                .count();
-            (1 + against) as f64 / n as f64
+            let (mut against, mut others) = (0usize, 0usize);
+            for (i, (m, accurate)) in calibration.iter().enumerate() {
+                if groups[i] == groups[j] {
+                    continue;
+                }
+                others += 1;
+                against += (!accurate && *m >= margin) as usize;
+            }
+            (1 + against) as f64 / (1 + others) as f64
         })
         .collect();
     let chosen = benjamini_hochberg(&p, q);
@@ -174,6 +196,71 @@ mod tests {
         assert!(rate <= q + 0.01, "false-reliable rate {rate}");
         assert!(rate >= q / 3.0, "not needlessly strict: {rate}");
         assert!(power_num as f64 / power_den as f64 > 0.3);
+    }
+
+    /// A row's p-value never counts its own make, by hand.
+    #[test]
+    fn the_grouped_threshold_counts_only_other_makes() {
+        // Make 0: margins 3, 2, 1, accurate; make 1: margins 3, 2, 1, not.
+        let cal = [
+            (3.0, true),
+            (2.0, true),
+            (1.0, true),
+            (3.0, false),
+            (2.0, false),
+            (1.0, false),
+        ];
+        let groups = [0, 0, 0, 1, 1, 1];
+        // Grouped, each row against the other make's 3 rows: make 0's rows
+        // (m = 3, 2, 1) have 1, 2, 3 inaccurate rows at or above them: p =
+        // 2/4, 3/4, 4/4; make 1's have none: p = 1/4 each. BH at q = 0.5
+        // (q·k/6 = 1/12, 2/12, 3/12, …): k* = 3 (1/4 ≤ 3/12; 2/4 > 4/12),
+        // the three rows of p = 1/4, margins 3, 2, 1: τ = 1.
+        assert_eq!(threshold_grouped(&cal, &groups, 0.5), Some(1.0));
+        // Each row its own unit (i ≠ j): p = 2/6, 3/6, 4/6, 1/6, 2/6, 3/6;
+        // sorted 1/6, 2/6, 2/6, 3/6, 3/6, 4/6 against k/12: none selected.
+        assert_eq!(threshold(&cal, 0.5), None);
+        // One group per row is the ungrouped threshold.
+        let own: Vec<u64> = (0..6).collect();
+        assert_eq!(threshold_grouped(&cal, &own, 0.5), threshold(&cal, 0.5));
+    }
+
+    /// With a make effect (the rows of a make share their accuracy), the
+    /// grouped threshold holds its false-reliable level on new makes where
+    /// counting a row's own make would not be the unit of the guarantee.
+    #[test]
+    fn the_grouped_threshold_holds_its_level_on_new_makes() {
+        let q = 0.1;
+        let (mut false_sel, mut sel) = (0usize, 0usize);
+        let draw_makes = |rng: &mut Rng, makes: usize| -> (Vec<(f64, bool)>, Vec<u64>) {
+            let (mut cal, mut groups) = (Vec::new(), Vec::new());
+            for g in 0..makes {
+                let make = 1.5 * (rng.next_f64() - 0.5);
+                for _ in 0..6 {
+                    let z = 4.0 * rng.next_f64() - 2.0;
+                    let margin = z + 0.7 * (rng.next_f64() - 0.5);
+                    let accurate = rng.next_f64() < 1.0 / (1.0 + (-2.5 * (z + make)).exp());
+                    cal.push((margin, accurate));
+                    groups.push(g as u64);
+                }
+            }
+            (cal, groups)
+        };
+        for seed in 0..100 {
+            let mut rng = Rng::new(5000 + seed);
+            let (cal, groups) = draw_makes(&mut rng, 40);
+            let Some(tau) = threshold_grouped(&cal, &groups, q) else {
+                continue;
+            };
+            let (new, _) = draw_makes(&mut rng, 100);
+            for (m, accurate) in new {
+                sel += (m >= tau) as usize;
+                false_sel += (m >= tau && !accurate) as usize;
+            }
+        }
+        assert!(sel > 0);
+        let rate = false_sel as f64 / sel as f64;
+        assert!(rate <= q + 0.02, "false-reliable rate on new makes {rate}");
     }
 
     #[test]

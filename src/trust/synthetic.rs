@@ -57,6 +57,7 @@ impl World {
             categorical_names: vec![],
             modes: vec![],
             sources: vec!["synthetic".into()],
+            error_columns: vec!["error_pct".into()],
             rows,
         }
     }

@@ -107,15 +107,16 @@ pub struct Validation {
     pub summaries: BTreeMap<String, Summary>,
 }
 
-/// The no-feature baseline of a test from training rows (error, vehicle).
-fn baseline(train: &[(f64, &str)], s: &Settings) -> Baseline {
+/// The no-feature baseline of a test from training rows (error, vehicle,
+/// make).
+fn baseline(train: &[(f64, &str, &str)], s: &Settings) -> Baseline {
     let mut per_vehicle: BTreeMap<&str, usize> = BTreeMap::new();
-    for (_, v) in train {
+    for (_, v, _) in train {
         *per_vehicle.entry(v).or_default() += 1;
     }
     let w = |v: &str| 1.0 / per_vehicle[v] as f64;
-    let abs: Vec<(f64, f64)> = train.iter().map(|&(e, v)| (e.abs(), w(v))).collect();
-    let signed: Vec<(f64, f64)> = train.iter().map(|&(e, v)| (e, w(v))).collect();
+    let abs: Vec<(f64, f64)> = train.iter().map(|&(e, v, _)| (e.abs(), w(v))).collect();
+    let signed: Vec<(f64, f64)> = train.iter().map(|&(e, v, _)| (e, w(v))).collect();
     let q = upper_quantile(&abs, s.level);
     let side = (1.0 + s.level) / 2.0;
     let total: f64 = abs.iter().map(|a| a.1).sum::<f64>() + 1.0;
@@ -126,8 +127,9 @@ fn baseline(train: &[(f64, &str)], s: &Settings) -> Baseline {
         .sum();
     let margins: Vec<(f64, bool)> = train
         .iter()
-        .map(|&(e, _)| (0.0, e.abs() <= s.tolerance_pct))
+        .map(|&(e, _, _)| (0.0, e.abs() <= s.tolerance_pct))
         .collect();
+    let units = super::group_ids(train.iter().map(|&(_, _, g)| g));
     Baseline {
         lo_pct: -q,
         hi_pct: q,
@@ -138,7 +140,7 @@ fn baseline(train: &[(f64, &str)], s: &Settings) -> Baseline {
         } else {
             inside / total
         },
-        reliable: selection::threshold(&margins, s.false_reliable).is_some(),
+        reliable: selection::threshold_grouped(&margins, &units, s.false_reliable).is_some(),
     }
 }
 
@@ -163,10 +165,13 @@ pub fn validate(ev: &Evidence, s: &Settings) -> Result<Validation> {
             let model = fit(ev, &train, s)?;
             let mut baselines: BTreeMap<&str, Baseline> = BTreeMap::new();
             for t in &model.encoding.tests {
-                let rows: Vec<(f64, &str)> = train
+                let rows: Vec<(f64, &str, &str)> = train
                     .iter()
                     .filter(|&&i| &ev.rows[i].test == t)
-                    .map(|&i| (ev.rows[i].error_pct, ev.rows[i].vehicle.as_str()))
+                    .map(|&i| {
+                        let r = &ev.rows[i];
+                        (r.error_pct, r.vehicle.as_str(), r.group.as_str())
+                    })
                     .collect();
                 baselines.insert(t.as_str(), baseline(&rows, s));
             }
@@ -409,6 +414,15 @@ mod tests {
                     ev.rows[i].vehicle
                 );
             }
+            // The selection's p-values count other makes only: the
+            // threshold is the grouped one, not the one with rows as units.
+            let margins: Vec<(f64, bool)> =
+                cal.scores.iter().map(|c| (c.margin, c.accurate)).collect();
+            let makes = group_ids(rows.iter().map(|&i| ev.rows[i].group.as_str()));
+            assert_eq!(
+                cal.selection_threshold,
+                selection::threshold_grouped(&margins, &makes, s.false_reliable)
+            );
         }
     }
 
@@ -462,16 +476,17 @@ mod tests {
     #[test]
     fn baseline_by_hand() {
         let s = Settings::default();
-        let train: Vec<(f64, &str)> = (1..=19)
-            .map(|i| (if i % 2 == 0 { i as f64 } else { -(i as f64) }, "v"))
+        let train: Vec<(f64, &str, &str)> = (1..=19)
+            .map(|i| (if i % 2 == 0 { i as f64 } else { -(i as f64) }, "v", "m"))
             .collect();
         // One vehicle with 19 rows: each weighs 1/19, W = 1; 0.9 · 2 = 1.8 > 1: infinite.
         assert!(baseline(&train, &s).hi_pct.is_infinite());
         let names: Vec<String> = (0..19).map(|i| format!("v{i}")).collect();
-        let train: Vec<(f64, &str)> = (1..=19)
+        let train: Vec<(f64, &str, &str)> = (1..=19)
             .map(|i| {
                 (
                     if i % 2 == 0 { i as f64 } else { -(i as f64) },
+                    names[i - 1].as_str(),
                     names[i - 1].as_str(),
                 )
             })

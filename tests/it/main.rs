@@ -49,4 +49,5 @@ mod surrogates;
 mod sweep;
 mod sweep_slurm;
 mod trust;
+mod trust_use;
 mod validate;
