@@ -102,10 +102,10 @@ sensitivity: build
 	$(BIN) sensitivity --database $(OUT)/camry_sensitivity/database --out $(OUT)/camry_sensitivity/sobol.json
 
 # One self-contained HTML report of everything above (it needs their outputs).
-report: build simulate compare calibrate thesis validate sensitivity trust
+report: build simulate compare calibrate thesis validate sensitivity fleet trust
 	$(BIN) report $(OUT)/simulate $(OUT)/compare $(OUT)/calibrate out/thesis \
 	    $(OUT)/fleet_validation $(OUT)/camry_perturbations $(OUT)/camry_sensitivity \
-	    $(OUT)/trust $(OUT)/trust_fleet --out $(OUT)/report.html
+	    $(OUT)/epa_fleet $(OUT)/trust $(OUT)/trust_fleet --out $(OUT)/report.html
 
 # The criterion benchmarks. `cargo test --release --bench X -- --bench` runs them in
 # criterion's measuring mode with the release artifacts that `make build` and

@@ -23,6 +23,10 @@
 //!   Spearman/Kendall of score and -|error|, the confusion matrix and the
 //!   false-reliable rate, the surrogates' held-out errors, and the score
 //!   against |error| per vehicle.
+//! - `fleet.json` + `fleet.parquet` (fleet): the whole-test error per test
+//!   (as written, out of fold and all-fleet where the fleet fit ran), the
+//!   error histogram per test, the error against power-to-mass, and the
+//!   error per test and phase (bag) with its 10-90 % range.
 //! - `trust_validation.json` + `trust_validation.parquet` (trust fit,
 //!   trust validate): coverage per test, mean width against the no-feature
 //!   baseline, the verdicts, the reliability diagram of P(|error| ≤ tol) and
@@ -39,6 +43,7 @@
 
 pub mod calibration;
 pub mod comparison;
+pub mod fleet;
 pub mod html;
 pub mod ranking;
 pub mod simulation;
@@ -65,6 +70,7 @@ pub struct Inputs {
     pub calibrations: Vec<PathBuf>,
     pub sensitivities: Vec<PathBuf>,
     pub validations: Vec<PathBuf>,
+    pub fleets: Vec<PathBuf>,
     /// `trust fit` / `trust validate` folders.
     pub trusts: Vec<PathBuf>,
 }
@@ -79,6 +85,7 @@ impl Inputs {
             && self.calibrations.is_empty()
             && self.sensitivities.is_empty()
             && self.validations.is_empty()
+            && self.fleets.is_empty()
             && self.trusts.is_empty()
     }
 
@@ -91,6 +98,7 @@ impl Inputs {
             + self.calibrations.len()
             + self.sensitivities.len()
             + self.validations.len()
+            + self.fleets.len()
             + self.trusts.len()
     }
 }
@@ -126,6 +134,7 @@ pub fn discover(dirs: &[PathBuf]) -> Result<Inputs> {
         &mut inputs.calibrations,
         &mut inputs.sensitivities,
         &mut inputs.validations,
+        &mut inputs.fleets,
         &mut inputs.trusts,
     ] {
         list.sort();
@@ -135,7 +144,7 @@ pub fn discover(dirs: &[PathBuf]) -> Result<Inputs> {
 }
 
 /// The stages whose output is a folder of files: (stage, its files).
-const FOLDER_OUTPUTS: [(&str, &[&str]); 6] = [
+const FOLDER_OUTPUTS: [(&str, &[&str]); 7] = [
     ("simulate", &["summary.json", "trace.parquet"]),
     (
         "compare",
@@ -147,6 +156,7 @@ const FOLDER_OUTPUTS: [(&str, &[&str]); 6] = [
         &["calibration.json", "history.parquet", "vehicle.toml"],
     ),
     ("validate", &["validation.json", "validation.parquet"]),
+    ("fleet", &["fleet.json", "fleet.parquet"]),
     (
         "trust",
         &["trust_validation.json", "trust_validation.parquet"],
@@ -170,6 +180,7 @@ fn walk(dir: &Path, depth: usize, inputs: &mut Inputs) -> Result<()> {
                 "compare" => inputs.comparisons.push(dir.to_path_buf()),
                 "calibrate" => inputs.calibrations.push(dir.to_path_buf()),
                 "validate" => inputs.validations.push(dir.to_path_buf()),
+                "fleet" => inputs.fleets.push(dir.to_path_buf()),
                 "trust" => inputs.trusts.push(dir.to_path_buf()),
                 _ => inputs.rankings.push(dir.to_path_buf()),
             }
@@ -198,6 +209,7 @@ fn walk(dir: &Path, depth: usize, inputs: &mut Inputs) -> Result<()> {
                 && p.extension().is_some_and(|x| x == "json")
                 && !p.ends_with("ranking.json")
                 && !p.ends_with("validation.json")
+                && !p.ends_with("fleet.json")
         })
         .collect();
     files.sort();
@@ -235,7 +247,7 @@ pub fn build(inputs: &Inputs) -> Result<String> {
     if inputs.is_empty() {
         return Err(Error::invalid(
             "report",
-            "no stage outputs found (looked for summary.json + trace.parquet of simulate, compare.json + metrics.parquet + aligned.parquet of compare, features.json + lasso_path.parquet of select-features, model.json of fit, ranking.json + ranking.parquet of rank, calibration.json + history.parquet + vehicle.toml of calibrate, a FILE.json of sensitivity, validation.json + validation.parquet of validate, trust_validation.json + trust_validation.parquet of trust)",
+            "no stage outputs found (looked for summary.json + trace.parquet of simulate, compare.json + metrics.parquet + aligned.parquet of compare, features.json + lasso_path.parquet of select-features, model.json of fit, ranking.json + ranking.parquet of rank, calibration.json + history.parquet + vehicle.toml of calibrate, a FILE.json of sensitivity, validation.json + validation.parquet of validate, fleet.json + fleet.parquet of fleet, trust_validation.json + trust_validation.parquet of trust)",
         ));
     }
     let mut sections: Vec<Section> = Vec::new();
@@ -262,6 +274,9 @@ pub fn build(inputs: &Inputs) -> Result<String> {
     }
     for (k, dir) in inputs.validations.iter().enumerate() {
         sections.push(trust::validation_section(dir, k)?);
+    }
+    for (k, dir) in inputs.fleets.iter().enumerate() {
+        sections.push(fleet::section(dir, k)?);
     }
     for (k, dir) in inputs.trusts.iter().enumerate() {
         sections.push(statement::section(dir, k)?);
