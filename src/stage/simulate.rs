@@ -233,12 +233,16 @@ impl Stage for Options {
         let hash = p.fingerprint;
         let trust = match &self.trust {
             // The test is the procedure's (`epa-hwfet` → the evidence's
-            // `hwfet`), else the cycle's.
+            // `hwfet`), else the cycle's; the figure is the procedure's
+            // (its reported phases, or the EPA weighting), as the fleet
+            // stage's evidence has it.
             Some(dir) => Some(
                 super::trust_use::TrustUse::load(dir)?.statement_for_vehicle(
                     &self.vehicle,
                     &self.factors,
-                    sim.summary.fuel_l_per_100km,
+                    procedure
+                        .as_ref()
+                        .map_or(sim.summary.fuel_l_per_100km, |p| p.fuel_l_per_100km),
                     self.procedure
                         .map_or(sim.summary.cycle.as_str(), |p| p.name()),
                 )?,
