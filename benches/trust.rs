@@ -163,6 +163,7 @@ fn synthetic_evidence(makes: usize, vehicles: usize) -> ptverify::trust::Evidenc
         categorical_names: vec![],
         modes: vec![],
         sources: vec!["synthetic".into()],
+        error_columns: vec!["error_pct".into()],
         rows,
     }
 }
