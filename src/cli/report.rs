@@ -27,7 +27,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     })?;
     if !args.quiet {
         println!(
-            "wrote {} ({} simulation, {} comparison, {} feature-selection, {} model, {} ranking, {} calibration, {} sensitivity, {} validation and {} fleet section(s), {:.0} kB)",
+            "wrote {} ({} simulation, {} comparison, {} feature-selection, {} model, {} ranking, {} calibration, {} sensitivity, {} validation, {} fleet and {} trust section(s), {:.0} kB)",
             args.out.display(),
             inputs.simulations.len(),
             inputs.comparisons.len(),
@@ -38,6 +38,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             inputs.sensitivities.len(),
             inputs.validations.len(),
             inputs.fleets.len(),
+            inputs.trusts.len(),
             bytes as f64 / 1024.0
         );
     }

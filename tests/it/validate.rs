@@ -359,7 +359,7 @@ fn every_surrogate_kind_validates_and_the_report_draws_validation_and_sobol() {
         s(&html_path),
     ]));
     assert!(
-        said.contains("1 sensitivity, 1 validation and 0 fleet section(s)"),
+        said.contains("1 sensitivity, 1 validation, 0 fleet and 0 trust section(s)"),
         "{said}"
     );
     let html = fs::read_to_string(&html_path).unwrap();
