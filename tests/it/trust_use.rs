@@ -458,3 +458,24 @@ fn the_report_shows_the_trust_section_and_the_statement() {
     let quantities = html[sim..].find("data-key=\"distance_km\"").unwrap();
     assert!(statement < quantities);
 }
+
+/// run: the pipeline's `[trust] model` reaches simulate and rank.
+#[test]
+fn run_passes_the_pipeline_trust_model_to_simulate_and_rank() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let trust = model(d, "m", &["wltc3b", "hwfet"], &[]);
+    let p = pipeline_file(
+        d,
+        &["test_mass_kg", "ice_torque_nm", "em_torque_nm"],
+        &format!(
+            "[sweep]\ndesign = \"full-factorial\"\n[[sweep.factors]]\nname = \"mass_scale\"\nlevels = [0.9, 1.1]\n[[sweep.factors]]\nname = \"ice_torque_scale\"\nlevels = [0.9, 1.1]\n[[sweep.factors]]\nname = \"em_torque_scale\"\nlevels = [0.9, 1.1]\n\n[fit]\nfolds = 5\nseed = 1\n\n[trust]\nmodel = \"{}\"\n\n[[rank.candidates]]\nname = \"a\"\nfactors = {{ mass_scale = 1.05 }}\n",
+            trust.display()
+        ),
+    );
+    let stdout = ok(&ptverify(&["run", s(&p)]));
+    assert!(stdout.contains("trust: expected"), "{stdout}");
+    let out = d.join("out");
+    has_statement(&json(&out.join("simulate/summary.json"))["trust"]);
+    has_statement(&json(&out.join("ranking/ranking.json"))["trust"]);
+}
