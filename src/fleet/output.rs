@@ -12,7 +12,7 @@ use arrow::array::{ArrayRef, BooleanArray, Float64Array, StringArray, UInt64Arra
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
+use crate::io::columns::Columns;
 use crate::io::versioned::{nan_if_null, VersionedFile};
 use crate::regression::bootstrap::quantile;
 
@@ -245,15 +245,22 @@ impl FleetFile {
 
 /// Writes `fleet.parquet`; `hash` is the configuration hash.
 pub fn write_table_file(path: &Path, run: &FleetRun, hash: &str) -> Result<()> {
+    write_table_file_with(path, run, hash, Vec::new())
+}
+
+/// [`write_table_file`] with `extra` columns (name, unit, one value per
+/// row) after the others: the trust statement of `fleet --trust`.
+pub fn write_table_file_with(
+    path: &Path,
+    run: &FleetRun,
+    hash: &str,
+    extra: Vec<(String, &str, ArrayRef)>,
+) -> Result<()> {
     let rows = &run.rows;
     let v = |r: &FleetRow| &run.vehicles[r.vehicle];
-    let mut names: Vec<String> = Vec::new();
-    let mut units: Vec<String> = Vec::new();
-    let mut cols: Vec<ArrayRef> = Vec::new();
+    let mut table = Columns::new();
     let mut push = |name: String, unit: &str, col: ArrayRef| {
-        names.push(name);
-        units.push(unit.to_string());
-        cols.push(col);
+        table.push(&name, unit, false, col);
     };
     let strings = |f: &dyn Fn(&FleetRow) -> String| -> ArrayRef {
         Arc::new(StringArray::from_iter_values(rows.iter().map(f)))
@@ -338,24 +345,15 @@ pub fn write_table_file(path: &Path, run: &FleetRun, hash: &str) -> Result<()> {
     for (name, unit, col) in super::fit_output::columns(run) {
         push(name, unit, col);
     }
-    let typed: Vec<(&str, arrow::datatypes::DataType)> = names
-        .iter()
-        .zip(&cols)
-        .map(|(n, c)| (n.as_str(), c.data_type().clone()))
-        .collect();
-    let schema = schema_of(&typed);
-    let batch = batch_of(&schema, cols.clone())?;
-    let unit_pairs: Vec<(&str, &str)> = names
-        .iter()
-        .map(String::as_str)
-        .zip(units.iter().map(String::as_str))
-        .collect();
-    let extra = vec![
+    for (name, unit, col) in extra {
+        push(name, unit, col);
+    }
+    let metadata = vec![
         ("config_hash".to_string(), hash.to_string()),
         ("fleet".to_string(), run.fleet_path.display().to_string()),
         ("fleet_sha256".to_string(), run.fleet_sha256.clone()),
     ];
-    write_table(path, &batch, standard_metadata(&unit_pairs, extra))
+    table.write(path, metadata)
 }
 
 /// What a row's simulation says about itself: `demand_not_met`,
