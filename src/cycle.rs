@@ -152,6 +152,42 @@ impl Cycle {
                 format!("column `speed_kmh`: negative speed {}", v[i]),
             ));
         }
+        table.check_ranges()?;
+        // The step between two samples (io::ranges `cycle.step_s`): a step of
+        // a nanosecond makes the difference acceleration meaningless.
+        let step = crate::io::ranges::find("cycle.step_s").expect("in the table");
+        let mut warned = false;
+        for i in 1..t.len() {
+            let h = t[i] - t[i - 1];
+            match step.judge(h) {
+                crate::io::ranges::Verdict::Ok => {}
+                crate::io::ranges::Verdict::Implausible(m) => {
+                    if !warned {
+                        crate::io::ranges::warn(format!(
+                            "{}:{}: the step from {} s: {m}",
+                            path.display(),
+                            NumericTable::line_of(i),
+                            t[i - 1]
+                        ));
+                        warned = true;
+                    }
+                }
+                crate::io::ranges::Verdict::Refused(m) => {
+                    return Err(Error::line(
+                        path,
+                        NumericTable::line_of(i),
+                        format!("column `time_s`: the step from {} s to {} s: {m}", t[i - 1], t[i]),
+                    ))
+                }
+            }
+        }
+        if let Some(i) = v.iter().position(|&x| x < 0.0) {
+            return Err(Error::line(
+                path,
+                NumericTable::line_of(i),
+                format!("column `speed_kmh`: negative speed {}", v[i]),
+            ));
+        }
         let grade_rad = match table.get("grade_pct") {
             Some(g) => {
                 if let Some(i) = g.iter().position(|x| x.abs() > 100.0) {

@@ -10,7 +10,6 @@ use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray};
 use arrow::datatypes::DataType;
 
 use crate::error::{Error, Result};
-use crate::io::atomic::write_bytes;
 use crate::io::csv_table::NumericTable;
 use crate::io::parquet::{batch_of, schema_of, standard_metadata, write_table};
 use crate::vehicle::Vehicle;
@@ -46,16 +45,23 @@ const MAP_KEYS: &[&str] = &[
     "battery.cell_ocv_csv",
 ];
 
-/// The calibrated vehicle file's text, for the folder `out` (which must exist):
-/// the source file with the calibrated keys set, `bsfc_scale` applied to a copy
-/// of the fuel map written into `out`, and the map paths made relative to `out`.
+/// The file name of the calibrated fuel map (a `bsfc_scale` parameter's),
+/// in the calibration's folder.
+pub const CALIBRATED_FUEL_MAP: &str = "engine_fuel_map.csv";
+
+/// The calibrated vehicle file's text, for the folder `out`: the source file
+/// with the calibrated keys set, `bsfc_scale` applied to a copy of the fuel
+/// map (the second value: the text of `out/engine_fuel_map.csv`, which the
+/// stage publishes with its other outputs), and the map paths made relative
+/// to `out`.
 pub fn calibrated_vehicle_toml(
     base: &Vehicle,
     params: &ParamsFile,
     values: &[f64],
     out: &Path,
     header: &str,
-) -> Result<String> {
+) -> Result<(String, Option<String>)> {
+    let mut fuel_map = None;
     let src = &base.source;
     let text = std::fs::read_to_string(src)
         .map_err(|e| Error::io(format!("reading vehicle file {}", src.display()), e))?;
@@ -90,8 +96,8 @@ pub fn calibrated_vehicle_toml(
             {
                 csv.push_str(&format!("{n},{t},{}\n", f * v));
             }
-            write_bytes(&out.join("engine_fuel_map.csv"), csv.as_bytes())?;
-            doc["engine"]["fuel_map_csv"] = toml::Value::String("engine_fuel_map.csv".into());
+            fuel_map = Some(csv);
+            doc["engine"]["fuel_map_csv"] = toml::Value::String(CALIBRATED_FUEL_MAP.into());
         } else {
             crate::vehicle::set_dotted_key(&mut doc, &p.key, v)
                 .map_err(|m| Error::invalid(format!("parameter `{}`", p.key), m))?;
@@ -99,7 +105,7 @@ pub fn calibrated_vehicle_toml(
     }
     let body = toml::to_string_pretty(&doc)
         .map_err(|e| Error::invalid("writing the calibrated vehicle file", e.to_string()))?;
-    Ok(format!("{header}\n{body}"))
+    Ok((format!("{header}\n{body}"), fuel_map))
 }
 
 /// The engine's `fuel_map_csv`, which a calibrated `bsfc_scale` is written

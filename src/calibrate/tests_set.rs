@@ -96,6 +96,16 @@ pub fn load_targets(path: &Path) -> Result<Vec<TestTargets>> {
                 )),
             ));
         }
+        // Against the range table (io::ranges): a CO2 of 1e300 g/km is no test.
+        let ctx = format!("{}: test `{}`", path.display(), t.file);
+        for &co2 in &t.co2_g_per_km {
+            crate::io::ranges::check(&ctx, "phase_co2_g_per_km", co2)
+                .map_err(|m| Error::file(path, at(&format!("co2_g_per_km: {m}"))))?;
+        }
+        if let Some(c) = t.combined_co2_g_per_km {
+            crate::io::ranges::check(&ctx, "combined_co2_g_per_km", c)
+                .map_err(|m| Error::file(path, at(&format!("combined_co2_g_per_km: {m}"))))?;
+        }
         if t.phase_end_s.len() != t.co2_g_per_km.len() {
             return Err(Error::file(
                 path,

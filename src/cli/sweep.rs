@@ -44,6 +44,27 @@ pub struct SweepArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the shard's estimate (runs, rows, disk, time) and stop.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// The estimate of a shard of `runs` runs of `steps` steps each on `jobs`
+/// threads: rows, disk and time from the measured figures of
+/// `sweep::design` (BYTES_PER_STEP_ROW, SECONDS_PER_STEP).
+pub fn estimate(runs: u64, steps: usize, jobs: usize) -> String {
+    use crate::sweep::design::{BYTES_PER_STEP_ROW, SECONDS_PER_STEP};
+    let rows = runs.saturating_mul(steps as u64);
+    let bytes = rows as f64 * BYTES_PER_STEP_ROW;
+    let core_s = rows as f64 * SECONDS_PER_STEP;
+    let wall_s = core_s / jobs.max(1) as f64;
+    format!(
+        "estimate: {runs} runs, {rows} step rows, ~{:.1} GB on disk, ~{:.0} core-s \
+         (~{:.1} h on {jobs} threads; ECMS and DP take 10-100 times more)",
+        bytes / 1e9,
+        core_s,
+        wall_s / 3600.0
+    )
 }
 
 pub fn run(args: &SweepArgs) -> Result<()> {
@@ -72,6 +93,15 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         pause_after_runs,
         ..RunOptions::default()
     };
+    if args.dry_run {
+        let sweep = pipeline.sweep()?;
+        let n = shard.runs(sweep.design.n_runs());
+        println!(
+            "shard {shard}: {}",
+            estimate(n.end - n.start, sweep.steps_per_run(), jobs)
+        );
+        return Ok(());
+    }
     run_shard(&pipeline, &out, shard, &opts, args.quiet)
 }
 
@@ -91,6 +121,12 @@ pub fn run_shard(
 
     let n_shard = shard.runs(sweep.design.n_runs());
     let total = n_shard.end - n_shard.start;
+    if !quiet && total > crate::sweep::design::LONG_SWEEP_RUNS {
+        println!(
+            "shard {shard}: {}",
+            estimate(total, sweep.steps_per_run(), jobs)
+        );
+    }
     let reporter = Reporter::new(quiet, format!("sweep shard {shard}"), "runs", total);
     let started = Instant::now();
     let outcome = sweep_shard(&sweep, &layout, shard, opts, &|done| reporter.update(done));

@@ -146,6 +146,45 @@ impl NumericTable {
             .map(|i| self.columns[i].as_slice())
     }
 
+    /// Every value of a column that has a range (`io::ranges`: a map's
+    /// `speed_rpm`, a cycle's `speed_kmh`) checked against it: a value
+    /// outside the hard range is an error naming the file, line, column,
+    /// value and range; one outside the plausible range a warning.
+    pub fn check_ranges(&self) -> Result<()> {
+        for (name, column) in self.names.iter().zip(&self.columns) {
+            if crate::io::ranges::find(name).is_none() {
+                continue;
+            }
+            let mut warned = false;
+            for (i, &v) in column.iter().enumerate() {
+                let Some(range) = crate::io::ranges::find(name) else {
+                    break;
+                };
+                match range.judge(v) {
+                    crate::io::ranges::Verdict::Ok => {}
+                    crate::io::ranges::Verdict::Implausible(m) => {
+                        if !warned {
+                            crate::io::ranges::warn(format!(
+                                "{}:{}: column `{name}`: {m}",
+                                self.path.display(),
+                                Self::line_of(i)
+                            ));
+                            warned = true;
+                        }
+                    }
+                    crate::io::ranges::Verdict::Refused(m) => {
+                        return Err(Error::line(
+                            &self.path,
+                            Self::line_of(i),
+                            format!("column `{name}`: {m}"),
+                        ))
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Line number (1-based, header = 1) of data row `row`.
     pub fn line_of(row: usize) -> usize {
         row + 2

@@ -11,4 +11,5 @@ pub mod input;
 pub mod lock;
 pub mod parquet;
 pub mod publish;
+pub mod ranges;
 pub mod versioned;

@@ -185,6 +185,13 @@ impl Database {
             ));
         }
 
+        // Every part is the one the sweep wrote (its recorded SHA-256).
+        let layout = crate::sweep::database::Layout::new(dir);
+        for (k, n, _, _) in &found {
+            let shard = crate::sweep::ShardSpec::new(*k, *n)?;
+            crate::sweep::database::verify_part(&layout, shard)?;
+        }
+
         // The database's identity: the sweep's configuration hash (what was
         // simulated), not the manifest's text, which also records provenance
         // such as the pipeline file's hash that changes with unrelated edits.

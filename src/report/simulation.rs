@@ -229,7 +229,28 @@ pub fn section(dir: &Path, index: usize) -> Result<Section> {
         .map(|i| (n[i], tq[i]))
         .collect();
     let vehicle_source = txt("vehicle_source");
-    match Vehicle::load(Path::new(&vehicle_source)) {
+    // The vehicle file the summary names is read again only if it is the one
+    // simulated: its files and the run's factors hash to the summary's
+    // `vehicle_input_hash` (another file at that path, or an edited map,
+    // would draw another engine under this run's caption).
+    let recorded_hash = txt("vehicle_input_hash");
+    let checked = Vehicle::load_with_factors(Path::new(&vehicle_source), &file.summary.factors)
+        .and_then(|v| {
+            if v.input_hash == recorded_hash {
+                Vehicle::load(Path::new(&vehicle_source))
+            } else {
+                let message = format!(
+                    "{vehicle_source} (or one of its maps) changed since the simulation: its \
+                     inputs hash to {}…, the summary {} records {}…",
+                    &v.input_hash[..12.min(v.input_hash.len())],
+                    summary_path.display(),
+                    &recorded_hash[..12.min(recorded_hash.len())]
+                );
+                crate::io::ranges::warn(format!("report: {message}"));
+                Err(Error::file(&summary_path, message))
+            }
+        });
+    match checked {
         Ok(v) => {
             let e = &v.engine;
             let xs = e.fuel_map.x_axis().values();

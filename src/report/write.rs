@@ -6,7 +6,8 @@
 
 use std::path::PathBuf;
 
-use super::{build, discover, Inputs};
+use super::{build_with_answer, discover, Inputs};
+use crate::io::versioned::VersionedFile;
 use crate::error::Result;
 use crate::io::atomic::write_bytes;
 use crate::stage::{execute, Plan, Scope, Stage, Staging};
@@ -34,6 +35,14 @@ pub fn run(opts: &Options) -> Result<Outcome> {
     Ok(ran.expect("a forced stage always runs"))
 }
 
+impl Options {
+    /// `report.json` beside the page (`DIR/NAME.json` for `DIR/NAME.html`):
+    /// the page's opening answer for scripts, published with the page.
+    pub fn answer_path(&self) -> PathBuf {
+        self.out.with_extension("json")
+    }
+}
+
 impl Stage for Options {
     type Prepared = Inputs;
     type Ran = Outcome;
@@ -43,7 +52,7 @@ impl Stage for Options {
         let plan = Plan {
             stage: "report",
             fingerprint: String::new(),
-            outputs: vec![self.out.clone()],
+            outputs: vec![self.out.clone(), self.answer_path()],
             record: self.out.clone(),
             scope: Scope::Record,
         };
@@ -51,7 +60,8 @@ impl Stage for Options {
     }
 
     fn run(&self, inputs: Inputs, out: &Staging) -> Result<Outcome> {
-        let html = build(&inputs)?;
+        let (html, answer) = build_with_answer(&inputs)?;
+        answer.write(&out.path(&self.answer_path()))?;
         write_bytes(&out.path(&self.out), html.as_bytes())?;
         Ok(Outcome {
             inputs,

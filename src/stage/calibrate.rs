@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 
 use super::{execute, Fingerprint, Plan, Scope, Stage, Staging};
 use crate::calibrate::file::{CalibrationFile, Found};
-use crate::calibrate::output::{calibrated_vehicle_toml, check_writable, header, write_history};
+use crate::calibrate::output::{
+    calibrated_vehicle_toml, check_writable, header, write_history, CALIBRATED_FUEL_MAP,
+};
 use crate::calibrate::{
     cross_validate, evaluate_all, fit, load_targets, vehicle_at, Fit, LeftOut, ParamsFile,
     TestCase, TestMetrics,
@@ -180,10 +182,16 @@ fn plan(args: &Options) -> Result<(Plan, Prepared)> {
 
     let (vehicle_path, json_path, history_path) = outputs(&args.out);
     let fingerprint = fingerprint(args, &base, &strategy)?;
+    let mut files = vec![vehicle_path, json_path.clone(), history_path];
+    // A calibrated bsfc_scale writes the scaled fuel map the vehicle file
+    // names: an output like the others (deleted, the stage reruns).
+    if params.parameter.iter().any(|p| p.key == "bsfc_scale") {
+        files.push(args.out.join(CALIBRATED_FUEL_MAP));
+    }
     let plan = Plan {
         stage: "calibrate",
         fingerprint: fingerprint.clone(),
-        outputs: vec![vehicle_path, json_path.clone(), history_path],
+        outputs: files,
         record: json_path,
         scope: Scope::Folder(args.out.clone()),
     };
@@ -238,7 +246,7 @@ fn calibrate(
     };
 
     // Outputs: all or nothing.
-    let text = calibrated_vehicle_toml(
+    let (text, fuel_map) = calibrated_vehicle_toml(
         &base,
         &params,
         &main.optimum,
@@ -264,6 +272,12 @@ fn calibrate(
         named.push((format!("without {}", c.test), &c.fit));
     }
     write_bytes(&out.path(&vehicle_path), text.as_bytes())?;
+    if let Some(csv) = fuel_map {
+        write_bytes(
+            &out.path(&args.out.join(CALIBRATED_FUEL_MAP)),
+            csv.as_bytes(),
+        )?;
+    }
     write_history(&out.path(&history_path), &params, &named)?;
     record.write(&out.path(&json_path))?;
     Ok(Box::new(Calibrated {

@@ -49,6 +49,9 @@ use crate::io::lock::{lock, Wait};
 use crate::io::publish::Manifest;
 pub use crate::io::publish::Staging;
 
+/// The id of this build: a hash of the sources it was built from (build.rs).
+pub const BUILD_ID: &str = env!("PTVERIFY_BUILD_ID");
+
 /// The hash of everything a stage's outputs depend on.
 #[derive(Debug, Clone)]
 pub struct Fingerprint {
@@ -56,11 +59,13 @@ pub struct Fingerprint {
 }
 
 impl Fingerprint {
-    /// Starts the fingerprint of `stage` (with this ptverify's version).
+    /// Starts the fingerprint of `stage` (with this ptverify's version and
+    /// build id, so a new binary reruns the stage).
     pub fn new(stage: &str) -> Fingerprint {
         Fingerprint {
             parts: vec![
                 ("ptverify".into(), env!("CARGO_PKG_VERSION").into()),
+                ("build".into(), BUILD_ID.into()),
                 ("stage".into(), stage.into()),
             ],
         }
@@ -131,6 +136,7 @@ impl<R> Outcome<R> {
 /// lock, runs it and publishes its outputs together.
 pub fn execute<S: Stage>(stage: &S, force: bool) -> Result<Outcome<S::Ran>> {
     let (plan, prepared) = stage.plan()?;
+    plan.check_outputs()?;
     if !force && plan.up_to_date() && stage.outputs_current(&plan) {
         return Ok(Outcome::UpToDate);
     }
@@ -184,6 +190,30 @@ impl Plan {
         self.outputs.iter().all(|p| readable(p))
             && recorded_fingerprint(&self.record).as_deref() == Some(self.fingerprint.as_str())
             && Manifest::read(&self.record).is_some_and(|m| m.matches(&self.record, &self.outputs))
+    }
+
+    /// Every output names a file: not an existing folder (`--out adir`
+    /// would stage `adir.parquet` beside it and fail on the rename), and no
+    /// two outputs the same file.
+    pub fn check_outputs(&self) -> Result<()> {
+        for (i, p) in self.outputs.iter().enumerate() {
+            if p.is_dir() {
+                return Err(crate::error::Error::file(
+                    p,
+                    format!(
+                        "is a folder, but the {} stage writes a file here; expected a file name",
+                        self.stage
+                    ),
+                ));
+            }
+            if self.outputs[..i].contains(p) {
+                return Err(crate::error::Error::file(
+                    p,
+                    format!("the {} stage would write this file twice", self.stage),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The staged names of the outputs, published together by

@@ -102,6 +102,9 @@ impl Stage for Options {
     }
 }
 
+/// The most bootstrap resamples of `sensitivity --resamples`.
+pub const MAX_RESAMPLES: usize = 100_000;
+
 fn plan(args: &Options) -> Result<(Plan, (Manifest, String))> {
     if !(args.level > 0.0 && args.level < 1.0) || args.resamples < 2 {
         return Err(Error::invalid(
@@ -110,6 +113,42 @@ fn plan(args: &Options) -> Result<(Plan, (Manifest, String))> {
                 "--level {} --resamples {}: expected a level in (0, 1) and at least 2 resamples",
                 args.level, args.resamples
             ),
+        ));
+    }
+    if args.resamples > MAX_RESAMPLES {
+        return Err(Error::invalid(
+            "--resamples",
+            format!(
+                "{} resamples; at most {MAX_RESAMPLES} (each keeps two indices per factor and \
+                 quantity in memory and re-estimates them from every base point: 10^5 \
+                 resamples of 128 points take seconds, 10^9 would take 24 GB and hours)",
+                args.resamples
+            ),
+        ));
+    }
+    // The outputs (FILE.json and FILE.parquet) never go into the database
+    // folder: `--out DB/runs.json` would replace DB/runs.parquet.
+    let inside = |p: &Path| {
+        let abs = |q: &Path| std::path::absolute(q).unwrap_or_else(|_| q.to_path_buf());
+        abs(p).starts_with(abs(&args.database))
+    };
+    let table = args.out.with_extension("parquet");
+    if inside(&args.out) || inside(&table) {
+        return Err(Error::invalid(
+            format!("--out {}", args.out.display()),
+            format!(
+                "the indices ({} and {}) would be written into the database folder {}, \
+                 over its own files; expected a path outside it",
+                args.out.display(),
+                table.display(),
+                args.database.display()
+            ),
+        ));
+    }
+    if args.out.extension().is_none_or(|e| e != "json") {
+        return Err(Error::invalid(
+            format!("--out {}", args.out.display()),
+            "expected a FILE.json (the indices table is written beside it as FILE.parquet)",
         ));
     }
     let manifest_path = args.database.join(MANIFEST_NAME);
@@ -129,7 +168,6 @@ fn plan(args: &Options) -> Result<(Plan, (Manifest, String))> {
             "the database is not complete (runs.parquet is written when every shard is)",
         ));
     }
-    let table = args.out.with_extension("parquet");
     let hash = fingerprint(args, &manifest);
     let plan = Plan {
         stage: "sensitivity",

@@ -565,6 +565,45 @@ pub fn shard_state(layout: &Layout, shard: ShardSpec, hash: &str) -> ShardState 
     ShardState::Done
 }
 
+/// The check every reader of a database makes of shard `shard`'s database
+/// part before it reads a row (`rank::Database::open`: select-features, fit,
+/// rank, validate): the part has the size and SHA-256 its runs part recorded
+/// when the sweep wrote it, so a part with damaged pages but an intact footer
+/// is an error naming it, not other coefficients. A database without a runs
+/// part (a table written by another tool) has nothing to check against.
+pub fn verify_part(layout: &Layout, shard: ShardSpec) -> Result<()> {
+    let part = layout.part(shard);
+    let runs = layout.runs_part(shard);
+    if !runs.exists() {
+        return Ok(());
+    }
+    let Some(recorded) = recorded_part(layout, shard) else {
+        return Err(Error::file(
+            &runs,
+            format!(
+                "records no size and SHA-256 of {}, so the part cannot be checked; rebuild the \
+                 shard with `ptverify sweep --force`",
+                part.display()
+            ),
+        ));
+    };
+    let bytes = std::fs::metadata(&part).map(|m| m.len()).unwrap_or(0);
+    let sha = sha256_file(&part).map_err(|e| Error::io(format!("reading {}", part.display()), e))?;
+    if bytes != recorded.bytes || sha != recorded.sha256 {
+        return Err(Error::file(
+            &part,
+            format!(
+                "damaged: its {bytes} bytes are not the {} bytes the sweep wrote (SHA-256 {}… \
+                 instead of {}…); rebuild the shard with `ptverify sweep --force`",
+                recorded.bytes,
+                short(&sha),
+                short(&recorded.sha256)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// A database file found in the output folder that does not belong to this
 /// sweep (or to this split of it).
 #[derive(Debug)]

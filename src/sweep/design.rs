@@ -65,9 +65,33 @@ use super::sobol;
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 
-/// The most runs a design may have: a guard against a typo asking for more
-/// simulations than any cluster will run (and more than memory holds).
-pub const MAX_RUNS: u64 = 100_000_000;
+/// The most runs a design may have (docs/cli.md, "How big a sweep may
+/// be"): every run writes one row per cycle step to the steps table, ~66
+/// bytes of Parquet a row ([`BYTES_PER_STEP_ROW`]), so a million runs of a
+/// 1 800-step cycle are ~120 GB on disk and ~2 core-hours at the 3.4 µs a
+/// step takes ([`SECONDS_PER_STEP`], the Camry on UDDS, thesis strategy; ECMS
+/// and DP take 10-100 times more), and the design's points are held in
+/// memory while a shard runs (8 bytes per factor per run). Larger is
+/// refused; a design above [`LONG_SWEEP_RUNS`] prints its estimate first
+/// (`sweep --dry-run` prints it and stops).
+pub const MAX_RUNS: u64 = 1_000_000;
+
+/// Parquet bytes per steps-table row (measured: 57.5 MB for the 876 160 rows
+/// of pipelines/camry_sensitivity.toml).
+pub const BYTES_PER_STEP_ROW: f64 = 66.0;
+
+/// Core-seconds per simulated step (measured: 640 runs of UDDS, 1 369 steps,
+/// at 216 runs/s on one thread: 3.4 µs a step, the thesis strategy).
+pub const SECONDS_PER_STEP: f64 = 3.4e-6;
+
+/// A design of more runs than this prints its estimate (runs, rows, disk,
+/// time) before it starts.
+pub const LONG_SWEEP_RUNS: u64 = 10_000;
+
+/// The fewest base points of a Saltelli design: with fewer, the variance
+/// the Sobol' indices divide by, and their bootstrap, rest on a handful of
+/// values.
+pub const MIN_SALTELLI_RUNS: u64 = 8;
 
 /// Which kind of design a sweep uses (TOML: `design = "..."`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -409,9 +433,24 @@ fn run_count(kind: DesignKind, runs: Option<u64>, factors: &[Factor]) -> Result<
             format!("a {kind} design needs `runs = <number of runs>`"),
         )),
         Some(0) => Err(Error::invalid("sweep.runs", "runs must be at least 1")),
+        Some(r) if kind == DesignKind::Saltelli && r < MIN_SALTELLI_RUNS => Err(Error::invalid(
+            "sweep.runs",
+            format!(
+                "runs = {r} base points; a saltelli design needs at least {MIN_SALTELLI_RUNS} \
+                 (the indices divide by the variance over them; 64 or more give useful intervals)"
+            ),
+        )),
         Some(r) if r.saturating_mul(factors.len() as u64 + 2) > MAX_RUNS => Err(Error::invalid(
             "sweep.runs",
-            format!("{r} runs; at most {MAX_RUNS} are allowed"),
+            format!(
+                "{r} runs ({} simulations); at most {MAX_RUNS} are allowed (the ceiling tied to \
+                 memory and time, docs/sweeps.md)",
+                if kind == DesignKind::Saltelli {
+                    r.saturating_mul(factors.len() as u64 + 2)
+                } else {
+                    r
+                }
+            ),
         )),
         // Saltelli: `runs` base samples, n·(d + 2) simulations.
         Some(r) if kind == DesignKind::Saltelli => Ok(r * (factors.len() as u64 + 2)),

@@ -160,6 +160,23 @@ pub fn load(p: &Pipeline) -> Result<(ValidateSpec, PathBuf, FleetTable, Vec<Flee
     let fleet_path = spec::resolve(&p.path, &spec.fleet);
     let table = FleetTable::read(&fleet_path, &spec.columns())?;
     let t = Vehicle::load(&template)?;
+    // Each map entry's key must be one the template can take: a key it does
+    // not have would refuse every vehicle and leave an empty validation.
+    let doc: toml::Value = toml::from_str(&crate::io::input::read_text(&template, "vehicle file")?)
+        .map_err(|e| Error::file(&template, format!("not valid TOML: {e}")))?;
+    for k in maps.iter().filter(|k| !k.scale_factor) {
+        crate::vehicle::set_dotted_key(&mut doc.clone(), &k.key, 1.0).map_err(|m| {
+            Error::invalid(
+                format!("{ctx} map key `{}`", k.key),
+                format!(
+                    "{m} (template {}); expected a numeric key of the template or a scale factor \
+                     ({})",
+                    template.display(),
+                    crate::vehicle::SCALE_FACTORS.join(", ")
+                ),
+            )
+        })?;
+    }
     let co2_g_per_l = t.engine.co2_g_per_g_fuel * t.engine.fuel_density_kg_per_l * 1000.0;
     let vehicles = fleet::vehicles(&table, &spec, &maps, co2_g_per_l)?;
     Ok((spec, template, table, vehicles))
@@ -271,6 +288,24 @@ pub fn run(p: &Pipeline, opts: &Options, progress: &dyn Fn(&str)) -> Result<Vali
     let mut untested = 0;
     let mut cycle_names = Vec::new();
     let mut skipped = Vec::new();
+    // Each cycle's database goes into a folder named after it: two cycle
+    // files of one stem would share it (and pool their pairs).
+    let mut dirs: Vec<(String, &str)> = Vec::new();
+    for c in &spec.cycles {
+        let dir = cycle_dir(&Cycle::load(&c.cycle)?);
+        if let Some((_, other)) = dirs.iter().find(|(d, _)| *d == dir) {
+            return Err(Error::invalid(
+                format!("{}: [[validate.cycles]]", p.path.display()),
+                format!(
+                    "the cycles `{other}` and `{}` have the same name `{dir}`, so their \
+                     databases would share {}; rename one of the files",
+                    c.cycle,
+                    opts.out_dir.join(&dir).display()
+                ),
+            ));
+        }
+        dirs.push((dir, c.cycle.as_str()));
+    }
     for (ci, c) in spec.cycles.iter().enumerate() {
         let cycle = Cycle::load(&c.cycle)?;
         cycle_names.push(cycle.name.clone());
@@ -398,6 +433,16 @@ pub fn run(p: &Pipeline, opts: &Options, progress: &dyn Fn(&str)) -> Result<Vali
             }
         }
         surrogates.extend(cycle_models);
+    }
+    if rows.is_empty() && !skipped.is_empty() {
+        return Err(Error::invalid(
+            format!("{}: [validate]", p.path.display()),
+            format!(
+                "every fleet vehicle was refused ({}), so there is nothing to validate; the first: {}",
+                skipped.len(),
+                skipped[0]
+            ),
+        ));
     }
     let fleet_bytes = std::fs::read(&table.path)
         .map_err(|e| Error::io(format!("reading {}", table.path.display()), e))?;

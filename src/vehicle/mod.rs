@@ -77,6 +77,8 @@ impl Factor {
                     format!("expected a temperature in °C, found {t}"),
                 ));
             }
+            crate::io::ranges::check("--initial-coolant-c", Self::INITIAL_COOLANT_KEY, t)
+                .map_err(|m| Error::invalid("--initial-coolant-c", m))?;
             factors.push(Factor::initial_coolant(t));
         }
         Ok(factors)
@@ -172,6 +174,7 @@ impl Vehicle {
                 ));
             }
         }
+        check_ranges(&value, "", path)?;
         let config: VehicleConfig = value.try_into().map_err(|e: toml::de::Error| {
             Error::file(path, format!("{}", e.to_string().trim_end()))
         })?;
@@ -528,7 +531,9 @@ fn read_table(
     let path = base.join(rel);
     let text = crate::io::input::read_text(&path, "map file")?;
     inputs.push((path.display().to_string(), sha256_hex(text.as_bytes())));
-    NumericTable::parse(&text, &path, required, optional)
+    let table = NumericTable::parse(&text, &path, required, optional)?;
+    table.check_ranges()?;
+    Ok(table)
 }
 
 fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehicle> {
@@ -601,6 +606,18 @@ fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehi
         let resolved = t
             .resolve(engine_displacement_l)
             .map_err(|(key, message)| ck.err(&format!("engine.thermal.{key}"), message))?;
+        // A thermostat that opens below the ambient temperature never closes
+        // (the coolant could not cool below its opening point).
+        if resolved.thermostat_open_c <= resolved.ambient_temp_c {
+            return Err(ck.err(
+                "engine.thermal.thermostat_open_c",
+                format!(
+                    "the thermostat opens at {} °C, not above the ambient temperature {} °C \
+                     (engine.thermal.ambient_temp_c); expected an opening temperature above it",
+                    resolved.thermostat_open_c, resolved.ambient_temp_c
+                ),
+            ));
+        }
         engine.thermal = Some(resolved);
     }
 
@@ -1209,6 +1226,46 @@ fn build_layout(mc: &config::MachineConfig, ck: &Checker, gb: &Gearbox) -> Resul
         ));
     }
     Ok(layout)
+}
+
+/// Every number of the vehicle file's document (factors applied) against
+/// the one range table (`io::ranges`): a value outside its hard range, or a
+/// count that is not whole, is an error naming the file, key, value and
+/// range; one outside the plausible range a warning.
+fn check_ranges(node: &toml::Value, prefix: &str, file: &Path) -> Result<()> {
+    let Some(table) = node.as_table() else {
+        return Ok(());
+    };
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        let numbers: Vec<f64> = match v {
+            toml::Value::Table(_) => {
+                check_ranges(v, &key, file)?;
+                continue;
+            }
+            toml::Value::Float(x) => vec![*x],
+            toml::Value::Integer(i) => vec![*i as f64],
+            toml::Value::Array(items) => items
+                .iter()
+                .filter_map(|x| match x {
+                    toml::Value::Float(x) => Some(*x),
+                    toml::Value::Integer(i) => Some(*i as f64),
+                    _ => None,
+                })
+                .collect(),
+            _ => continue,
+        };
+        let context = format!("{}: {key}", file.display());
+        for x in numbers {
+            crate::io::ranges::check(&context, &key, x)
+                .map_err(|m| Error::invalid(context.clone(), m))?;
+        }
+    }
+    Ok(())
 }
 
 fn build_road_load(r: &config::RoadLoadConfig, ck: &Checker) -> Result<RoadLoad> {
