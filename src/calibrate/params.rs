@@ -213,11 +213,7 @@ impl ParamsFile {
                     format!("bound min = {} must be below max = {}", q.min, q.max),
                 ));
             }
-            // A bound is a value the key takes: inside its range (io::ranges).
-            for (which, b) in [("min", q.min), ("max", q.max)] {
-                crate::io::ranges::check(&key, &q.key, b)
-                    .map_err(|m| at(key.clone(), format!("bound {which} = {b}: {m}")))?;
-            }
+
             if let Some(s) = q.start {
                 if !(s >= q.min && s <= q.max) {
                     return Err(at(

@@ -140,7 +140,8 @@ pub const RANGES: &[Range] = &[
     r("torque_min_nm", "N·m", (-5000.0, 0.0), (-100_000.0, 100_000.0)),
     r("torque_motoring_nm", "N·m", (-1000.0, 0.0), (-100_000.0, 100_000.0)),
     r("fuel_rate_gps", "g/s", (0.0, 100.0), (0.0, 1000.0)),
-    r("efficiency", "-", (0.0, 1.0), (0.0, 1.0)),
+    // (A machine map's `efficiency` is checked to lie in (0, 1] by the
+    // machine's own loader, with its cell.)
     r("soc", "-", (0.0, 1.0), (0.0, 1.0)),
     r("cell_ocv_v", "V", (1.0, 5.0), (0.0, 10.0)),
     // Cycle CSV columns, and the length of a step between two samples.

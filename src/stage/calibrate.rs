@@ -174,7 +174,10 @@ fn plan(args: &Options) -> Result<(Plan, Prepared)> {
                         args.params.display(),
                         p.key
                     ),
-                    format!("at its bound {bound} the vehicle is refused: {e}"),
+                    format!(
+                        "at its bound {} the vehicle is refused: {e}",
+                        crate::io::ranges::show(bound)
+                    ),
                 )
             })?;
         }

@@ -174,12 +174,19 @@ impl Vehicle {
                 ));
             }
         }
-        check_ranges(&value, "", path)?;
+        // Values no component could be built from (a count of 2.5, a speed of
+        // 1e300 that a generated map would be sized by) are refused before
+        // the build; the rest of the range table after it, so the loader's
+        // own checks ("must be > 0") speak first.
+        let mut numbers = Vec::new();
+        numbers_of(&value, "", &mut numbers);
+        check_ranges(&numbers, path, Phase::BeforeBuild)?;
         let config: VehicleConfig = value.try_into().map_err(|e: toml::de::Error| {
             Error::file(path, format!("{}", e.to_string().trim_end()))
         })?;
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let mut vehicle = build(&config, path, base_dir, text)?;
+        check_ranges(&numbers, path, Phase::AfterBuild)?;
         for f in factors.iter().filter(|f| !f.name.contains('.')) {
             vehicle.apply_scale(&f.name, f.value)?;
         }
@@ -1228,13 +1235,24 @@ fn build_layout(mc: &config::MachineConfig, ck: &Checker, gb: &Gearbox) -> Resul
     Ok(layout)
 }
 
-/// Every number of the vehicle file's document (factors applied) against
-/// the one range table (`io::ranges`): a value outside its hard range, or a
-/// count that is not whole, is an error naming the file, key, value and
-/// range; one outside the plausible range a warning.
-fn check_ranges(node: &toml::Value, prefix: &str, file: &Path) -> Result<()> {
+/// When [`check_ranges`] runs: every number of the vehicle file's document
+/// (factors applied) against the one range table (`io::ranges`): a value
+/// outside its hard range, or a count that is not whole, is an error naming
+/// the file, key, value and range; one outside the plausible range a warning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Only what no build could take: above the hard maximum, not finite, a
+    /// count that is not whole.
+    BeforeBuild,
+    /// The whole table, warnings too.
+    AfterBuild,
+}
+
+/// Every number of a vehicle file's document, by dotted key (each element
+/// of a list of numbers under its list's key).
+fn numbers_of(node: &toml::Value, prefix: &str, out: &mut Vec<(String, f64)>) {
     let Some(table) = node.as_table() else {
-        return Ok(());
+        return;
     };
     for (k, v) in table {
         let key = if prefix.is_empty() {
@@ -1242,26 +1260,33 @@ fn check_ranges(node: &toml::Value, prefix: &str, file: &Path) -> Result<()> {
         } else {
             format!("{prefix}.{k}")
         };
-        let numbers: Vec<f64> = match v {
-            toml::Value::Table(_) => {
-                check_ranges(v, &key, file)?;
-                continue;
+        match v {
+            toml::Value::Table(_) => numbers_of(v, &key, out),
+            toml::Value::Float(x) => out.push((key, *x)),
+            toml::Value::Integer(i) => out.push((key, *i as f64)),
+            toml::Value::Array(items) => {
+                for x in items {
+                    match x {
+                        toml::Value::Float(x) => out.push((key.clone(), *x)),
+                        toml::Value::Integer(i) => out.push((key.clone(), *i as f64)),
+                        _ => {}
+                    }
+                }
             }
-            toml::Value::Float(x) => vec![*x],
-            toml::Value::Integer(i) => vec![*i as f64],
-            toml::Value::Array(items) => items
-                .iter()
-                .filter_map(|x| match x {
-                    toml::Value::Float(x) => Some(*x),
-                    toml::Value::Integer(i) => Some(*i as f64),
-                    _ => None,
-                })
-                .collect(),
-            _ => continue,
+            _ => {}
+        }
+    }
+}
+
+fn check_ranges(numbers: &[(String, f64)], file: &Path, phase: Phase) -> Result<()> {
+    for (key, x) in numbers {
+        let Some(range) = crate::io::ranges::find(key) else {
+            continue;
         };
-        let context = format!("{}: {key}", file.display());
-        for x in numbers {
-            crate::io::ranges::check(&context, &key, x)
+        let early = !x.is_finite() || *x > range.hard.1 || (range.integer && x.fract() != 0.0);
+        if phase == Phase::AfterBuild || early {
+            let context = format!("{}: {key}", file.display());
+            crate::io::ranges::check(&context, key, *x)
                 .map_err(|m| Error::invalid(context.clone(), m))?;
         }
     }

@@ -606,3 +606,34 @@ fn a_second_calibrate_on_the_same_folder_fails_naming_the_first() {
     );
     assert!(!out.join("calibration.json").exists());
 }
+
+/// A calibrated bsfc_scale writes `engine_fuel_map.csv`, which the
+/// calibrated vehicle file names: an output like the others, so a deleted
+/// map reruns the stage instead of "up to date" over a vehicle that no
+/// longer loads (issue 22).
+#[test]
+fn a_deleted_calibrated_fuel_map_reruns_the_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("p.toml");
+    fs::write(
+        &params,
+        "seed = 1\nmax_evaluations = 4\n[[parameter]]\nkey = \"bsfc_scale\"\nmin = 0.9\nmax = 1.1\n[objective]\ncycle_fuel = 1.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = || {
+        let o = calibrate_cli(&out, &params, &[], None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    run();
+    let map = out.join("engine_fuel_map.csv");
+    assert!(map.is_file());
+    assert!(Vehicle::load(&out.join("vehicle.toml")).is_ok());
+    let manifest = fs::read_to_string(out.join(".calibration.json.manifest.json")).unwrap();
+    assert!(manifest.contains("engine_fuel_map.csv"), "{manifest}");
+    fs::remove_file(&map).unwrap();
+    run();
+    assert!(map.is_file(), "the stage reran and wrote the map again");
+    assert!(Vehicle::load(&out.join("vehicle.toml")).is_ok());
+}

@@ -412,10 +412,12 @@ fn report_titles_tell_the_runs_apart() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = fs::read_to_string(&out).unwrap();
+    // The answer opens the page; then a section per output.
     let titles: Vec<&str> = html
         .split("<h2")
         .skip(1)
         .map(|h| &h[h.find('>').unwrap() + 1..h.find("</h2>").unwrap()])
+        .filter(|t| *t != "The answer")
         .collect();
     assert_eq!(titles.len(), 4, "{titles:?}");
     let distinct: std::collections::BTreeSet<&&str> = titles.iter().collect();

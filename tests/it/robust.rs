@@ -164,16 +164,31 @@ fn calibration_targets_and_bounds_are_checked_against_the_table() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("combined_co2_g_per_km") && e.contains("[0, 5000]"), "{e}");
+    // A bound is a value of its key: at 1e300 the vehicle is refused by the
+    // range table, before the search.
     let p = dir.path().join("params.toml");
     fs::write(
         &p,
-        "[objective]\ncycle_fuel = 1.0\n\n[[parameter]]\nkey = \"body.test_mass_kg\"\nmin = 1000.0\nmax = 1e300\n",
+        "seed = 1\nmax_evaluations = 4\n[objective]\ncycle_fuel = 1.0\n\n[[parameter]]\nkey = \"body.test_mass_kg\"\nmin = 1000.0\nmax = 1e300\n",
     )
     .unwrap();
-    let e = ptverify::calibrate::params::ParamsFile::load(&p)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("body.test_mass_kg") && e.contains("bound max"), "{e}");
+    let d3 = "data/measured/anl_d3_2018_toyota_camry";
+    let out = dir.path().join("out");
+    let o = ptverify(&[
+        "calibrate",
+        "--vehicle",
+        "data/vehicles/camry_2018.toml",
+        "--channels",
+        &format!("{d3}/channels.toml"),
+        "--measured",
+        &format!("{d3}/udds_hot_61811012.csv"),
+        "--params",
+        s(&p),
+        "--out",
+        s(&out),
+    ]);
+    fails(&o, &["body.test_mass_kg", "at its bound 1e300", "outside the range [50, 60000] kg"]);
+    assert!(!out.exists());
 }
 
 /// A pipeline over the default hybrid with the given `[sweep]` body.
