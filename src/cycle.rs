@@ -176,7 +176,11 @@ impl Cycle {
                     return Err(Error::line(
                         path,
                         NumericTable::line_of(i),
-                        format!("column `time_s`: the step from {} s to {} s: {m}", t[i - 1], t[i]),
+                        format!(
+                            "column `time_s`: the step from {} s to {} s: {m}",
+                            crate::io::ranges::show(t[i - 1]),
+                            crate::io::ranges::show(t[i])
+                        ),
                     ))
                 }
             }

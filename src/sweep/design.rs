@@ -444,7 +444,7 @@ fn run_count(kind: DesignKind, runs: Option<u64>, factors: &[Factor]) -> Result<
             "sweep.runs",
             format!(
                 "{r} runs ({} simulations); at most {MAX_RUNS} are allowed (the ceiling tied to \
-                 memory and time, docs/sweeps.md)",
+                 memory and time, docs/cli.md)",
                 if kind == DesignKind::Saltelli {
                     r.saturating_mul(factors.len() as u64 + 2)
                 } else {
