@@ -7,7 +7,9 @@
 //! one: the keys `expected_error_pct`, `interval_lo_pct`, `interval_hi_pct`,
 //! `p_within_tolerance`, `trust_verdict`, at the top or under `trust`); for
 //! every validation the false-reliable rate of each mode and, for a trust
-//! validation (`trust_validation.json`), the coverage of its intervals. Each
+//! validation (`trust_validation.json`), the coverage of its intervals; for
+//! every fleet run the whole fleet's median error and share within the
+//! tolerance per test and phase. Each
 //! entry names the section it comes from (`section`, the page's anchor).
 //! The same [`Answer`] is the section and `report.json`, so a script reads
 //! what the reader sees.
@@ -129,6 +131,19 @@ pub struct ValidationAnswer {
     pub false_reliable_rate: Option<f64>,
 }
 
+/// A fleet run's whole-fleet error per test and phase (`fleet.json`'s
+/// distributions over all vehicles).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetAnswer {
+    pub section: String,
+    pub folder: String,
+    pub test: String,
+    pub phase: String,
+    pub n: usize,
+    pub median_error_pct: Option<f64>,
+    pub within_tolerance_share: Option<f64>,
+}
+
 /// The answer of a report: `report.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Answer {
@@ -137,6 +152,8 @@ pub struct Answer {
     pub simulations: Vec<SimulationAnswer>,
     pub comparisons: Vec<ComparisonAnswer>,
     pub validations: Vec<ValidationAnswer>,
+    #[serde(default)]
+    pub fleets: Vec<FleetAnswer>,
 }
 
 impl VersionedFile for Answer {
@@ -218,8 +235,25 @@ pub fn answer(inputs: &Inputs) -> Result<Answer> {
             });
         }
     }
+    let mut fleets = Vec::new();
+    for (k, dir) in inputs.fleets.iter().enumerate() {
+        let (f, _) = crate::fleet::output::FleetFile::read(&dir.join("fleet.json"))?;
+        let finite = |x: f64| x.is_finite().then_some(x);
+        for d in f.distributions.iter().filter(|d| d.group == "all") {
+            fleets.push(FleetAnswer {
+                section: format!("fleet-{k}"),
+                folder: dir.display().to_string(),
+                test: d.test.clone(),
+                phase: d.phase.clone(),
+                n: d.n,
+                median_error_pct: finite(d.median_error_pct),
+                within_tolerance_share: finite(d.within_tolerance_share),
+            });
+        }
+    }
     Ok(Answer {
         version: REPORT_JSON_VERSION,
+        fleets,
         ptverify_version: env!("CARGO_PKG_VERSION").to_string(),
         simulations,
         comparisons,
@@ -274,6 +308,21 @@ pub fn section(a: &Answer) -> Section {
                 escape(&v.name),
                 v.coverage.map_or("n/a".into(), |x| num(x, 3)),
                 v.false_reliable_rate.map_or("n/a".into(), |x| num(x, 3)),
+            ));
+        }
+        body.push_str("</table>\n");
+    }
+    if !a.fleets.is_empty() {
+        body.push_str("<table class=\"answer\" data-answer=\"fleets\"><caption>Fleet: error of the cars simulated from their spec rows, whole fleet</caption><tr><th>fleet</th><th>test</th><th>phase</th><th>vehicles</th><th>median error [%]</th><th>within tolerance</th></tr>\n");
+        for f in &a.fleets {
+            body.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+                link(&f.section, &f.folder),
+                escape(&f.test),
+                escape(&f.phase),
+                f.n,
+                f.median_error_pct.map_or("n/a".into(), |x| num(x, 2)),
+                f.within_tolerance_share.map_or("n/a".into(), |x| num(x, 3)),
             ));
         }
         body.push_str("</table>\n");
