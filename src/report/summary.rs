@@ -272,9 +272,15 @@ pub fn section(a: &Answer) -> Section {
         for s in &a.simulations {
             body.push_str(&format!(
                 "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-                link(&s.section, &format!("{} on {} ({})", s.vehicle, s.cycle, s.strategy)),
+                link(
+                    &s.section,
+                    &format!("{} on {} ({})", s.vehicle, s.cycle, s.strategy)
+                ),
                 num(s.fuel_l_per_100km, 2),
-                escape(&s.trust.as_ref().map_or("none (simulate --trust DIR states one)".into(), TrustAnswer::text)),
+                escape(&s.trust.as_ref().map_or(
+                    "none (simulate --trust DIR states one)".into(),
+                    TrustAnswer::text
+                )),
                 s.score.map_or("n/a".into(), |x| num(x, 3)),
             ));
         }
@@ -288,10 +294,17 @@ pub fn section(a: &Answer) -> Section {
                 .iter()
                 .map(|s| format!("{} {}", s.signal, if s.pass { "pass" } else { "FAIL" }))
                 .collect();
-            let status = if c.signals.iter().all(|s| s.pass) { "pass" } else { "fail" };
+            let status = if c.signals.iter().all(|s| s.pass) {
+                "pass"
+            } else {
+                "fail"
+            };
             body.push_str(&format!(
                 "<tr class=\"{status}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-                link(&c.section, &format!("{} vs {}", c.vehicle, c.measured.join(", "))),
+                link(
+                    &c.section,
+                    &format!("{} vs {}", c.vehicle, c.measured.join(", "))
+                ),
                 escape(&signals.join(", ")),
                 c.cycle_fuel_error_pct.map_or("n/a".into(), |x| num(x, 2)),
                 escape(&c.trust.as_ref().map_or("none".into(), TrustAnswer::text)),
@@ -367,7 +380,14 @@ pub fn trust_validation_section(path: &Path, index: usize) -> Result<Section> {
     sec.table(
         "Held-out coverage and false-reliable rate (trust and the no-feature baseline)",
         "trust-validation",
-        &["summary", "rows", "coverage", "median width [%]", "false-reliable rate", "baseline coverage"],
+        &[
+            "summary",
+            "rows",
+            "coverage",
+            "median width [%]",
+            "false-reliable rate",
+            "baseline coverage",
+        ],
         &rows,
     );
     Ok(sec)

@@ -7,9 +7,9 @@
 use std::path::PathBuf;
 
 use super::{build_with_answer, discover, Inputs};
-use crate::io::versioned::VersionedFile;
 use crate::error::Result;
 use crate::io::atomic::write_bytes;
+use crate::io::versioned::VersionedFile;
 use crate::stage::{execute, Plan, Scope, Stage, Staging};
 
 /// What the stage is asked to do.

@@ -588,7 +588,8 @@ pub fn verify_part(layout: &Layout, shard: ShardSpec) -> Result<()> {
         ));
     };
     let bytes = std::fs::metadata(&part).map(|m| m.len()).unwrap_or(0);
-    let sha = sha256_file(&part).map_err(|e| Error::io(format!("reading {}", part.display()), e))?;
+    let sha =
+        sha256_file(&part).map_err(|e| Error::io(format!("reading {}", part.display()), e))?;
     if bytes != recorded.bytes || sha != recorded.sha256 {
         return Err(Error::file(
             &part,

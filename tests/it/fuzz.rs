@@ -64,8 +64,24 @@ const PEAK_BYTES: isize = 64 << 20;
 const MAX_INPUT: usize = 64 << 10;
 
 const EXTREMES: &[&str] = &[
-    "1e300", "-1e300", "NaN", "inf", "-inf", "0", "-0", "1e-300", "2.5", "-1",
-    "99999999999999999999", "", "x", "\"s\"", "[]", "{}", "1e-9", "5000",
+    "1e300",
+    "-1e300",
+    "NaN",
+    "inf",
+    "-inf",
+    "0",
+    "-0",
+    "1e-300",
+    "2.5",
+    "-1",
+    "99999999999999999999",
+    "",
+    "x",
+    "\"s\"",
+    "[]",
+    "{}",
+    "1e-9",
+    "5000",
 ];
 
 /// One mutation of a seed file.
@@ -122,7 +138,8 @@ fn numbers(text: &[u8]) -> Vec<(usize, usize)> {
 fn mutate(seed: &[u8], ops: &[Op]) -> Vec<u8> {
     let mut b = seed.to_vec();
     for op in ops {
-        let lines = |b: &[u8]| -> Vec<Vec<u8>> { b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect() };
+        let lines =
+            |b: &[u8]| -> Vec<Vec<u8>> { b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect() };
         match op {
             Op::FlipByte(at, x) if !b.is_empty() => {
                 let n = b.len();
@@ -285,7 +302,10 @@ fn fuzz_map_files() {
     files.sort();
     let vehicle = dir.path().join("v.toml");
     fs::copy("data/vehicles/default.toml", &vehicle).unwrap();
-    let seeds: Vec<Vec<u8>> = files.iter().map(|f| fs::read(maps.join(f)).unwrap()).collect();
+    let seeds: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| fs::read(maps.join(f)).unwrap())
+        .collect();
     fuzz("map CSV", &seeds, 250, &|b| {
         // The mutated map replaces the seed it resembles most; the others
         // are restored.
@@ -307,7 +327,8 @@ fn fuzz_cycle_files() {
         b"time_s,speed_kmh,grade_pct\n0,0,0\n1,3.6,1.5\n2,7.2,-2\n3,0,0\n".to_vec(),
     ];
     fuzz("cycle CSV", &seeds, 400, &|b| {
-        if let Ok(c) = ptverify::cycle::Cycle::parse(&text(b), Path::new("c.csv"), "c", "c".into()) {
+        if let Ok(c) = ptverify::cycle::Cycle::parse(&text(b), Path::new("c.csv"), "c", "c".into())
+        {
             let _ = (c.distance_km(), c.max_speed_kmh(), c.steps().count());
         }
     });

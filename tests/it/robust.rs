@@ -29,7 +29,11 @@ fn vehicle_error(path: &str, from: &str, to: &str) -> String {
 #[test]
 fn every_shipped_vehicle_and_cycle_loads_inside_the_ranges() {
     let mut n = 0;
-    for dir in ["data/vehicles", "data/vehicles/hybrids", "data/vehicles/templates"] {
+    for dir in [
+        "data/vehicles",
+        "data/vehicles/hybrids",
+        "data/vehicles/templates",
+    ] {
         let Ok(entries) = fs::read_dir(dir) else {
             continue;
         };
@@ -61,8 +65,15 @@ fn a_vehicle_value_outside_its_hard_range_is_refused_with_file_key_value_and_ran
         "{e}"
     );
     let e = vehicle_error(DIESEL, "idle_torque_nm = 10.0", "idle_torque_nm = 1e300");
-    assert!(e.contains("engine.idle_torque_nm") && e.contains("[0, 2000]"), "{e}");
-    let e = vehicle_error(DIESEL, "initial_coolant_c = 23.0", "initial_coolant_c = 5000.0");
+    assert!(
+        e.contains("engine.idle_torque_nm") && e.contains("[0, 2000]"),
+        "{e}"
+    );
+    let e = vehicle_error(
+        DIESEL,
+        "initial_coolant_c = 23.0",
+        "initial_coolant_c = 5000.0",
+    );
     assert!(
         e.contains("engine.thermal.initial_coolant_c") && e.contains("5000 °C"),
         "{e}"
@@ -126,11 +137,17 @@ fn cycles_of_1e300_kmh_or_nanosecond_steps_are_refused() {
     let e = Cycle::parse("time_s,speed_kmh\n0,0\n1,1e300\n", p, "c", "c".into())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("c.csv:3") && e.contains("speed_kmh") && e.contains("[0, 500]"), "{e}");
+    assert!(
+        e.contains("c.csv:3") && e.contains("speed_kmh") && e.contains("[0, 500]"),
+        "{e}"
+    );
     let e = Cycle::parse("time_s,speed_kmh\n0,0\n1e-9,1\n", p, "c", "c".into())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("c.csv:3") && e.contains("time_s") && e.contains("0.001"), "{e}");
+    assert!(
+        e.contains("c.csv:3") && e.contains("time_s") && e.contains("0.001"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -163,7 +180,10 @@ fn calibration_targets_and_bounds_are_checked_against_the_table() {
     let e = ptverify::calibrate::tests_set::load_targets(&t)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("combined_co2_g_per_km") && e.contains("[0, 5000]"), "{e}");
+    assert!(
+        e.contains("combined_co2_g_per_km") && e.contains("[0, 5000]"),
+        "{e}"
+    );
     // A bound is a value of its key: at 1e300 the vehicle is refused by the
     // range table, before the search.
     let p = dir.path().join("params.toml");
@@ -187,7 +207,14 @@ fn calibration_targets_and_bounds_are_checked_against_the_table() {
         "--out",
         s(&out),
     ]);
-    fails(&o, &["body.test_mass_kg", "at its bound 1e300", "outside the range [50, 60000] kg"]);
+    fails(
+        &o,
+        &[
+            "body.test_mass_kg",
+            "at its bound 1e300",
+            "outside the range [50, 60000] kg",
+        ],
+    );
     assert!(!out.exists());
 }
 
@@ -201,16 +228,32 @@ const THREE: &str = "[[sweep.factors]]\nname = \"mass_scale\"\nlevels = [0.9, 1.
 #[test]
 fn designs_have_a_ceiling_and_a_dry_run_prints_the_estimate() {
     let dir = tempfile::tempdir().unwrap();
-    let p = sweep_pipeline(dir.path(), &format!("design = \"saltelli\"\nruns = 1\n{THREE}"));
+    let p = sweep_pipeline(
+        dir.path(),
+        &format!("design = \"saltelli\"\nruns = 1\n{THREE}"),
+    );
     let o = ptverify(&["sweep", "--pipeline", s(&p), "--dry-run"]);
     fails(&o, &["sweep.runs", "at least 8"]);
-    let p = sweep_pipeline(dir.path(), &format!("design = \"sobol\"\nruns = 5000000\n{THREE}"));
+    let p = sweep_pipeline(
+        dir.path(),
+        &format!("design = \"sobol\"\nruns = 5000000\n{THREE}"),
+    );
     let o = ptverify(&["sweep", "--pipeline", s(&p), "--dry-run"]);
     fails(&o, &["5000000 runs", "at most 1000000"]);
-    let p = sweep_pipeline(dir.path(), &format!("design = \"sobol\"\nruns = 20000\n{THREE}"));
+    let p = sweep_pipeline(
+        dir.path(),
+        &format!("design = \"sobol\"\nruns = 20000\n{THREE}"),
+    );
     let out = dir.path().join("db");
     let stdout = ok(&ptverify(&[
-        "sweep", "--pipeline", s(&p), "--out", s(&out), "--dry-run", "-j", "2",
+        "sweep",
+        "--pipeline",
+        s(&p),
+        "--out",
+        s(&out),
+        "--dry-run",
+        "-j",
+        "2",
     ]));
     // UDDS: 1370 samples, 1369 steps a run.
     assert!(
@@ -246,7 +289,10 @@ fn sensitivity_refuses_huge_resamples_and_outputs_inside_the_database_or_on_a_fo
         s(&db.join("runs.json")),
     ]);
     fails(&o, &["into the database folder"]);
-    assert_eq!(fs::read(db.join("runs.parquet")).unwrap(), b"the database's own table");
+    assert_eq!(
+        fs::read(db.join("runs.parquet")).unwrap(),
+        b"the database's own table"
+    );
     let adir = dir.path().join("adir");
     fs::create_dir_all(&adir).unwrap();
     let o = ptverify(&["sensitivity", "--database", s(&db), "--out", s(&adir)]);
@@ -292,7 +338,11 @@ fn the_fingerprint_covers_the_build() {
 fn validate_pipeline(dir: &Path, key: &str, cycles: &[&Path]) -> PathBuf {
     let abs = |p: &Path| fs::canonicalize(p).unwrap().display().to_string();
     let fleet = dir.join("fleet.csv");
-    fs::write(&fleet, "car,etw_lb,test,fuel\na,3500,short,7.0\nb,3600,short,7.5\n").unwrap();
+    fs::write(
+        &fleet,
+        "car,etw_lb,test,fuel\na,3500,short,7.0\nb,3600,short,7.5\n",
+    )
+    .unwrap();
     let mut text = format!(
         "name = \"v\"\nvehicle = \"{camry}\"\ncycle = \"{c0}\"\nout = \"{out}\"\n\n\
          [sweep]\ndesign = \"full-factorial\"\n[[sweep.factors]]\nname = \"mass_scale\"\nlevels = [0.9, 1.1]\n\n\
@@ -338,7 +388,10 @@ fn an_unknown_validate_map_key_is_an_error_naming_it() {
 #[test]
 fn two_validate_cycles_of_one_file_name_are_an_error() {
     let dir = tempfile::tempdir().unwrap();
-    let (a, b) = (dir.path().join("a/short.csv"), dir.path().join("b/short.csv"));
+    let (a, b) = (
+        dir.path().join("a/short.csv"),
+        dir.path().join("b/short.csv"),
+    );
     short_udds(&a);
     short_udds(&b);
     let p = validate_pipeline(dir.path(), "body.test_mass_kg", &[&a, &b]);
@@ -358,7 +411,10 @@ fn a_fleet_row_of_1e300_lb_is_refused_with_its_reason() {
     let e = Vehicle::from_text(path, &toml::to_string(&doc).unwrap(), &[])
         .unwrap_err()
         .to_string();
-    assert!(e.contains("body.test_mass_kg") && e.contains("outside the range"), "{e}");
+    assert!(
+        e.contains("body.test_mass_kg") && e.contains("outside the range"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -410,15 +466,27 @@ fn the_report_refuses_to_draw_a_vehicle_that_changed_since_the_simulation() {
     fs::copy(DEFAULT, &vehicle).unwrap();
     let out = d.join("sim");
     ok(&ptverify(&[
-        "simulate", "--vehicle", s(&vehicle), "--cycle", "udds", "--out", s(&out),
+        "simulate",
+        "--vehicle",
+        s(&vehicle),
+        "--cycle",
+        "udds",
+        "--out",
+        s(&out),
     ]));
     let html = d.join("r.html");
     let o = ptverify(&["report", s(&out), "--out", s(&html)]);
     ok(&o);
-    assert!(fs::read_to_string(&html).unwrap().contains("BSFC of the map"));
+    assert!(fs::read_to_string(&html)
+        .unwrap()
+        .contains("BSFC of the map"));
     // Another vehicle at the same path.
     let text = fs::read_to_string(&vehicle).unwrap();
-    fs::write(&vehicle, text.replace("test_mass_kg = 2000.0", "test_mass_kg = 1500.0")).unwrap();
+    fs::write(
+        &vehicle,
+        text.replace("test_mass_kg = 2000.0", "test_mass_kg = 1500.0"),
+    )
+    .unwrap();
     let html = d.join("r2.html");
     let o = ptverify(&["report", s(&out), "--out", s(&html)]);
     ok(&o);
@@ -437,7 +505,13 @@ fn the_report_opens_with_the_answer_and_writes_it_as_report_json() {
     let d = dir.path();
     let sim = d.join("sim");
     ok(&ptverify(&[
-        "simulate", "--vehicle", DEFAULT, "--cycle", "udds", "--out", s(&sim),
+        "simulate",
+        "--vehicle",
+        DEFAULT,
+        "--cycle",
+        "udds",
+        "--out",
+        s(&sim),
     ]));
     let cmp = d.join("cmp");
     let d3 = "data/measured/anl_d3_2018_toyota_camry";
@@ -457,21 +531,36 @@ fn the_report_opens_with_the_answer_and_writes_it_as_report_json() {
     let page = fs::read_to_string(&html).unwrap();
     // The answer is the first section, before any stage's.
     let first = page.find("<section id=").unwrap();
-    assert!(page[first..].starts_with("<section id=\"answer\">"), "{}", &page[first..first + 80]);
+    assert!(
+        page[first..].starts_with("<section id=\"answer\">"),
+        "{}",
+        &page[first..first + 80]
+    );
     let answer_end = page[first..].find("</section>").unwrap() + first;
     let answer = &page[first..answer_end];
     assert!(
         answer.contains("href=\"#simulation-0\"") && answer.contains("href=\"#comparison-0\""),
         "{answer}"
     );
-    assert!(answer.contains("fuel_rate_gps pass") || answer.contains("fuel_rate_gps FAIL"), "{answer}");
+    assert!(
+        answer.contains("fuel_rate_gps pass") || answer.contains("fuel_rate_gps FAIL"),
+        "{answer}"
+    );
     let j: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(d.join("report.json")).unwrap()).unwrap();
     assert_eq!(j["version"], 1);
     assert_eq!(j["simulations"][0]["section"], "simulation-0");
     assert_eq!(j["comparisons"][0]["section"], "comparison-0");
-    assert!(j["comparisons"][0]["cycle_fuel_error_pct"].is_number(), "{j}");
-    assert!(j["comparisons"][0]["signals"].as_array().is_some_and(|s| !s.is_empty()), "{j}");
+    assert!(
+        j["comparisons"][0]["cycle_fuel_error_pct"].is_number(),
+        "{j}"
+    );
+    assert!(
+        j["comparisons"][0]["signals"]
+            .as_array()
+            .is_some_and(|s| !s.is_empty()),
+        "{j}"
+    );
     // Published together: the page's manifest lists both files.
     let manifest = fs::read_to_string(d.join(".report.html.manifest.json")).unwrap();
     assert!(manifest.contains("report.json"), "{manifest}");
