@@ -213,6 +213,7 @@ impl ParamsFile {
                     format!("bound min = {} must be below max = {}", q.min, q.max),
                 ));
             }
+
             if let Some(s) = q.start {
                 if !(s >= q.min && s <= q.max) {
                     return Err(at(

@@ -48,6 +48,7 @@ pub mod html;
 pub mod ranking;
 pub mod simulation;
 pub mod statement;
+pub mod summary;
 pub mod svg;
 pub mod trust;
 pub mod write;
@@ -70,6 +71,8 @@ pub struct Inputs {
     pub calibrations: Vec<PathBuf>,
     pub sensitivities: Vec<PathBuf>,
     pub validations: Vec<PathBuf>,
+    /// `trust_validation.json` files (trust validate).
+    pub trust_validations: Vec<PathBuf>,
     pub fleets: Vec<PathBuf>,
     /// `trust fit` / `trust validate` folders.
     pub trusts: Vec<PathBuf>,
@@ -85,6 +88,7 @@ impl Inputs {
             && self.calibrations.is_empty()
             && self.sensitivities.is_empty()
             && self.validations.is_empty()
+            && self.trust_validations.is_empty()
             && self.fleets.is_empty()
             && self.trusts.is_empty()
     }
@@ -98,6 +102,7 @@ impl Inputs {
             + self.calibrations.len()
             + self.sensitivities.len()
             + self.validations.len()
+            + self.trust_validations.len()
             + self.fleets.len()
             + self.trusts.len()
     }
@@ -134,6 +139,7 @@ pub fn discover(dirs: &[PathBuf]) -> Result<Inputs> {
         &mut inputs.calibrations,
         &mut inputs.sensitivities,
         &mut inputs.validations,
+        &mut inputs.trust_validations,
         &mut inputs.fleets,
         &mut inputs.trusts,
     ] {
@@ -217,7 +223,11 @@ fn walk(dir: &Path, depth: usize, inputs: &mut Inputs) -> Result<()> {
         let Ok(v) = ranking::read_json(&f) else {
             continue;
         };
-        if v.get("lambda_1se").is_some() && v.get("selected").is_some() {
+        if f.file_name().is_some_and(|n| n == "trust_validation.json")
+            && v.get("summaries").is_some()
+        {
+            inputs.trust_validations.push(f);
+        } else if v.get("lambda_1se").is_some() && v.get("selected").is_some() {
             inputs.features.push(f);
         } else if (v.get("fold_coefficients").is_some() && v.get("coefficients").is_some())
             || (v.get("forest").is_some() && v.get("cv_errors").is_some())
@@ -244,13 +254,20 @@ fn walk(dir: &Path, depth: usize, inputs: &mut Inputs) -> Result<()> {
 
 /// Builds the report's HTML from the inputs.
 pub fn build(inputs: &Inputs) -> Result<String> {
+    Ok(build_with_answer(inputs)?.0)
+}
+
+/// The report's HTML and its answer (`report.json`): the page opens with
+/// the answer's section (`summary`), every row linking to its section.
+pub fn build_with_answer(inputs: &Inputs) -> Result<(String, summary::Answer)> {
     if inputs.is_empty() {
         return Err(Error::invalid(
             "report",
             "no stage outputs found (looked for summary.json + trace.parquet of simulate, compare.json + metrics.parquet + aligned.parquet of compare, features.json + lasso_path.parquet of select-features, model.json of fit, ranking.json + ranking.parquet of rank, calibration.json + history.parquet + vehicle.toml of calibrate, a FILE.json of sensitivity, validation.json + validation.parquet of validate, fleet.json + fleet.parquet of fleet, trust_validation.json + trust_validation.parquet of trust)",
         ));
     }
-    let mut sections: Vec<Section> = Vec::new();
+    let answer = summary::answer(inputs)?;
+    let mut sections: Vec<Section> = vec![summary::section(&answer)];
     for (k, dir) in inputs.simulations.iter().enumerate() {
         sections.push(simulation::section(dir, k)?);
     }
@@ -275,6 +292,9 @@ pub fn build(inputs: &Inputs) -> Result<String> {
     for (k, dir) in inputs.validations.iter().enumerate() {
         sections.push(trust::validation_section(dir, k)?);
     }
+    for (k, f) in inputs.trust_validations.iter().enumerate() {
+        sections.push(summary::trust_validation_section(f, k)?);
+    }
     for (k, dir) in inputs.fleets.iter().enumerate() {
         sections.push(fleet::section(dir, k)?);
     }
@@ -286,5 +306,5 @@ pub fn build(inputs: &Inputs) -> Result<String> {
         env!("CARGO_PKG_VERSION"),
         inputs.count()
     );
-    Ok(html::page("ptverify report", &intro, &sections))
+    Ok((html::page("ptverify report", &intro, &sections), answer))
 }

@@ -78,6 +78,8 @@ impl Factor {
                     format!("expected a temperature in °C, found {t}"),
                 ));
             }
+            crate::io::ranges::check("--initial-coolant-c", Self::INITIAL_COOLANT_KEY, t)
+                .map_err(|m| Error::invalid("--initial-coolant-c", m))?;
             factors.push(Factor::initial_coolant(t));
         }
         Ok(factors)
@@ -173,11 +175,19 @@ impl Vehicle {
                 ));
             }
         }
+        // Values no component could be built from (a count of 2.5, a speed of
+        // 1e300 that a generated map would be sized by) are refused before
+        // the build; the rest of the range table after it, so the loader's
+        // own checks ("must be > 0") speak first.
+        let mut numbers = Vec::new();
+        numbers_of(&value, "", &mut numbers);
+        check_ranges(&numbers, path, Phase::BeforeBuild)?;
         let config: VehicleConfig = value.try_into().map_err(|e: toml::de::Error| {
             Error::file(path, format!("{}", e.to_string().trim_end()))
         })?;
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let mut vehicle = build(&config, path, base_dir, text)?;
+        check_ranges(&numbers, path, Phase::AfterBuild)?;
         for f in factors.iter().filter(|f| !f.name.contains('.')) {
             vehicle.apply_scale(&f.name, f.value)?;
         }
@@ -534,7 +544,9 @@ fn read_table(
     let path = base.join(rel);
     let text = crate::io::input::read_text(&path, "map file")?;
     inputs.push((path.display().to_string(), sha256_hex(text.as_bytes())));
-    NumericTable::parse(&text, &path, required, optional)
+    let table = NumericTable::parse(&text, &path, required, optional)?;
+    table.check_ranges()?;
+    Ok(table)
 }
 
 fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehicle> {
@@ -607,6 +619,18 @@ fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehi
         let resolved = t
             .resolve(engine_displacement_l)
             .map_err(|(key, message)| ck.err(&format!("engine.thermal.{key}"), message))?;
+        // A thermostat that opens below the ambient temperature never closes
+        // (the coolant could not cool below its opening point).
+        if resolved.thermostat_open_c <= resolved.ambient_temp_c {
+            return Err(ck.err(
+                "engine.thermal.thermostat_open_c",
+                format!(
+                    "the thermostat opens at {} °C, not above the ambient temperature {} °C \
+                     (engine.thermal.ambient_temp_c); expected an opening temperature above it",
+                    resolved.thermostat_open_c, resolved.ambient_temp_c
+                ),
+            ));
+        }
         engine.thermal = Some(resolved);
     }
 
@@ -1219,6 +1243,64 @@ fn build_layout(mc: &config::MachineConfig, ck: &Checker, gb: &Gearbox) -> Resul
         ));
     }
     Ok(layout)
+}
+
+/// When [`check_ranges`] runs: every number of the vehicle file's document
+/// (factors applied) against the one range table (`io::ranges`): a value
+/// outside its hard range, or a count that is not whole, is an error naming
+/// the file, key, value and range; one outside the plausible range a warning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Only what no build could take: above the hard maximum, not finite, a
+    /// count that is not whole.
+    BeforeBuild,
+    /// The whole table, warnings too.
+    AfterBuild,
+}
+
+/// Every number of a vehicle file's document, by dotted key (each element
+/// of a list of numbers under its list's key).
+fn numbers_of(node: &toml::Value, prefix: &str, out: &mut Vec<(String, f64)>) {
+    let Some(table) = node.as_table() else {
+        return;
+    };
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(_) => numbers_of(v, &key, out),
+            toml::Value::Float(x) => out.push((key, *x)),
+            toml::Value::Integer(i) => out.push((key, *i as f64)),
+            toml::Value::Array(items) => {
+                for x in items {
+                    match x {
+                        toml::Value::Float(x) => out.push((key.clone(), *x)),
+                        toml::Value::Integer(i) => out.push((key.clone(), *i as f64)),
+                        _ => {}
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+fn check_ranges(numbers: &[(String, f64)], file: &Path, phase: Phase) -> Result<()> {
+    for (key, x) in numbers {
+        let Some(range) = crate::io::ranges::find(key) else {
+            continue;
+        };
+        let early = !x.is_finite() || *x > range.hard.1 || (range.integer && x.fract() != 0.0);
+        if phase == Phase::AfterBuild || early {
+            let context = format!("{}: {key}", file.display());
+            crate::io::ranges::check(&context, key, *x)
+                .map_err(|m| Error::invalid(context.clone(), m))?;
+        }
+    }
+    Ok(())
 }
 
 fn build_road_load(r: &config::RoadLoadConfig, ck: &Checker) -> Result<RoadLoad> {
