@@ -6,9 +6,11 @@
 #   kubectl apply -f pipelines/k8s/database-job.yaml
 #   kubectl wait --for=condition=complete job/ptverify-database --timeout=1h
 #
-# Adapt the image (one with target/release/ptverify and the repository's
-# pipelines/ and data/ at /work/ptverify) and the volume (a ReadWriteMany claim
-# every pod mounts, holding out/). A retried pod reruns only its own shard;
+# The image is built from deploy/Containerfile (docs/cluster.md):
+#   docker build -f deploy/Containerfile -t registry.example.com/ptverify:0.1.0 .
+# It holds /usr/local/bin/ptverify and /opt/ptverify/{data,pipelines} and runs
+# as uid 10001. Adapt the image name and the volume (a ReadWriteMany claim
+# every pod mounts, holding out/; fsGroup makes it writable for uid 10001). A retried pod reruns only its own shard;
 # shards already done are skipped, and the pod that finishes last writes
 # runs.parquet.
 apiVersion: batch/v1
@@ -29,11 +31,16 @@ spec:
         app: ptverify
     spec:
       restartPolicy: Never
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
       containers:
         - name: sweep
-          image: registry.example.com/ptverify:0.1.0
-          workingDir: /work/ptverify
-          command: ["/work/ptverify/target/release/ptverify"]
+          image: registry.example.com/ptverify:0.1.0   # deploy/Containerfile
+          workingDir: /opt/ptverify
+          command: ["/usr/local/bin/ptverify"]
           args:
             - sweep
             - --pipeline
@@ -51,6 +58,11 @@ spec:
               memory: 512Mi
             limits:
               memory: 1Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
           volumeMounts:
             - name: out
               mountPath: /data/out
