@@ -8,7 +8,7 @@ CARGO ?= cargo
 BIN := $(or $(CARGO_TARGET_DIR),target)/release/ptverify
 OUT ?= out
 
-.PHONY: all build test simulate compare calibrate strategies database thesis validate trust fleet sensitivity report bench bench-sweep slurm-start slurm-stop fmt clean
+.PHONY: all build test simulate compare calibrate strategies database thesis validate trust fleet sensitivity report bench bench-sweep nightly image slurm-start slurm-stop fmt clean
 
 # The main job on the shipped data: the default simulations, the Camry against
 # its Argonne tests, the thesis's ranking-model pipeline, and the HTML report.
@@ -117,6 +117,16 @@ bench:
 # hypercubes, 1 vs 2 threads (wall time, rows/s, peak memory).
 bench-sweep: build
 	PTVERIFY_BIN=$(BIN) scripts/bench-sweep.sh
+
+# The nightly database + validation run that the Slurm scrontab entry and the
+# Kubernetes CronJob schedule (docs/cluster.md), here: into $(OUT)/nightly/.
+nightly: build
+	PTVERIFY_BIN=$(BIN) PTVERIFY_OUT=$(OUT)/nightly pipelines/nightly.sh
+
+# The container image the Kubernetes manifests run (deploy/Containerfile).
+IMAGE ?= registry.example.com/ptverify:0.1.0
+image:
+	docker build -f deploy/Containerfile -t $(IMAGE) .
 
 # A local single-node Slurm cluster (see docs/cluster.md).
 slurm-start:

@@ -87,6 +87,7 @@ JobCompType=jobcomp/none
 SlurmctldTimeout=30
 SlurmdTimeout=30
 MinJobAge=300
+ScronParameters=enable
 NodeName=localhost CPUs=$(nproc) State=UNKNOWN
 PartitionName=local Nodes=localhost Default=YES MaxTime=INFINITE State=UP
 EOF

@@ -18,7 +18,9 @@
 //! - pinned results: `regression` (the shipped vehicles' fuel and counts);
 //! - the ranking model: `ranking_database` (the database the sweep writes, as
 //!   the ranking stages read it), `surrogates` (every surrogate kind);
-//! - a real Slurm array job: `sweep_slurm` (with PTVERIFY_SLURM=1);
+//! - a real Slurm array job: `sweep_slurm`; the nightly run's scrontab entry,
+//!   CronJob and image recipe, the entry run as a Slurm job: `nightly_slurm`
+//!   (the Slurm jobs with PTVERIFY_SLURM=1);
 //! - the trust score against a synthetic fleet: `validate`; the fleet stage
 //!   on synthetic and shipped EPA rows: `fleet`;
 //! - the docs against `--help`: `docs`; the project's files and module
@@ -35,6 +37,7 @@ mod fleet;
 mod gearboxes;
 mod generic_models;
 mod layouts;
+mod nightly_slurm;
 mod physics;
 mod project;
 mod ranking_cli;

@@ -15,7 +15,7 @@ use ptverify::vehicle::{Factor, Vehicle};
 const CAMRY: &str = "data/vehicles/camry_2018.toml";
 
 /// The first 300 s of UDDS as a cycle file.
-fn short_cycle(dir: &Path) -> PathBuf {
+pub(crate) fn short_cycle(dir: &Path) -> PathBuf {
     let text = fs::read_to_string("data/cycles/udds.csv").unwrap();
     let head: Vec<&str> = text.lines().take(302).collect();
     let p = dir.join("udds300.csv");
@@ -31,7 +31,7 @@ const CARS: [(&str, f64, f64, f64); 4] = [
     ("delta", 4000.0, 230.0, 20.0),
 ];
 
-fn pipeline(dir: &Path, fleet: &Path, cycle: &Path, extra_mode: &str) -> PathBuf {
+pub(crate) fn pipeline(dir: &Path, fleet: &Path, cycle: &Path, extra_mode: &str) -> PathBuf {
     let abs = |p: &Path| fs::canonicalize(p).unwrap().display().to_string();
     let text = format!(
         r#"
@@ -98,7 +98,7 @@ clamp_at_zero = true
 
 /// The fleet: measured = simulated / (1 + error), plus a row of another test
 /// that must be ignored.
-fn fleet(dir: &Path, cycle: &Path) -> PathBuf {
+pub(crate) fn fleet(dir: &Path, cycle: &Path) -> PathBuf {
     let template = Vehicle::load(Path::new(CAMRY)).unwrap();
     let c = Cycle::load(cycle.to_str().unwrap()).unwrap();
     let mut csv = String::from("car,etw_lb,hp,test,fuel\n");
