@@ -8,7 +8,7 @@
 //!
 //! ```sh
 //! eval "$(pipelines/slurm/local-cluster.sh start)"
-//! PTVERIFY_SLURM=1 cargo test --release --test sweep_slurm -- --nocapture
+//! PTVERIFY_SLURM=1 cargo test --release --test it sweep_slurm -- --nocapture
 //! ```
 
 use std::io::Write;
