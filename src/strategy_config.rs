@@ -18,6 +18,8 @@ pub enum StrategyConfig {
     Ecms(EcmsParams),
     Dp(DpParams),
     ShiftMap(ShiftMapParams),
+    /// The readable state machine of a power-split hybrid (its default).
+    RuleBased(RuleBasedParams),
 }
 
 impl StrategyConfig {
@@ -28,12 +30,13 @@ impl StrategyConfig {
             StrategyConfig::Ecms(_) => "ecms",
             StrategyConfig::Dp(_) => "dp",
             StrategyConfig::ShiftMap(_) => "shift-map",
+            StrategyConfig::RuleBased(_) => "rule-based",
         }
     }
 
     /// Names accepted by `--strategy`.
     pub const NAMES: &'static [&'static str] =
-        &["thesis", "ecms", "dp", "shift-map", "shift-schedule"];
+        &["thesis", "ecms", "dp", "shift-map", "shift-schedule", "rule-based"];
 
     /// Checks the parameters of the strategies beyond the thesis against the
     /// gearbox: `Err((key, message))`.
@@ -42,6 +45,7 @@ impl StrategyConfig {
             StrategyConfig::ShiftMap(p) => p.validate(gearbox),
             StrategyConfig::Ecms(p) => p.validate(),
             StrategyConfig::Dp(p) => p.validate(),
+            StrategyConfig::RuleBased(p) => p.validate(),
             StrategyConfig::Thesis(_) | StrategyConfig::ShiftSchedule(_) => Ok(()),
         }
     }
@@ -72,6 +76,19 @@ impl StrategyConfig {
         };
         if self.needs_hybrid() && hybrid.is_none() {
             return Err(err("strategy.kind", format!("the `{}` strategy needs a hybrid (a [machine] and a [battery]); use kind = \"shift-schedule\" for a conventional car", self.name())));
+        }
+        if let Some(layout) = hybrid {
+            let split = !layout.is_parallel();
+            let ok_on_split = matches!(self, StrategyConfig::RuleBased(_) | StrategyConfig::Ecms(_));
+            if split && !ok_on_split {
+                return Err(err("strategy.kind", format!("the `{}` strategy is not modelled for [machine] position = \"{}\"; use kind = \"rule-based\" (its default) or \"ecms\"", self.name(), layout.name())));
+            }
+            if !split && matches!(self, StrategyConfig::RuleBased(_)) {
+                return Err(err("strategy.kind", format!("the `rule-based` strategy is the power split's (found [machine] position = \"{}\"); use kind = \"ecms\", \"dp\", \"shift-map\" or, on p2.5, \"thesis\"", layout.name())));
+            }
+            if split {
+                return self.validate(gearbox);
+            }
         }
         if let (StrategyConfig::Thesis(_), Some(layout)) = (self, hybrid) {
             if layout != Layout::P25 {
@@ -148,6 +165,7 @@ impl StrategyConfig {
             "ecms" => Some(StrategyConfig::Ecms(EcmsParams::default())),
             "dp" => Some(StrategyConfig::Dp(DpParams::default())),
             "shift-map" => Some(StrategyConfig::ShiftMap(ShiftMapParams::default())),
+            "rule-based" => Some(StrategyConfig::RuleBased(RuleBasedParams::default())),
             _ => None,
         }
     }
@@ -185,6 +203,88 @@ impl Default for ThesisParams {
             seventh_gear_min_speed_kmh: 80.0,
             shift_dwell_s: 10.0,
         }
+    }
+}
+
+/// Parameters of the `[strategy]` table for `kind = "rule-based"` (the
+/// power split's state machine, `strategy::power_split`), with defaults.
+/// Every default is ASSUMED (a plausible calibration, tuned on no test):
+/// docs/layouts.md, "Power split".
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuleBasedParams {
+    /// Above this speed the engine runs, km/h.
+    pub ev_speed_max_kmh: f64,
+    /// The engine starts when the power asked (wheels plus charging) exceeds
+    /// this, kW ...
+    pub engine_on_power_kw: f64,
+    /// ... and stops when it falls below this (hysteresis), kW.
+    pub engine_off_power_kw: f64,
+    /// A started engine runs at least this long, s (dwell).
+    pub engine_min_on_s: f64,
+    /// Charge-sustaining target; absent: the battery's initial SoC.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub soc_target: Option<f64>,
+    /// Charging power per unit of SoC below the target, kW (a negative
+    /// deviation discharges), while the engine runs.
+    pub soc_gain_kw: f64,
+    /// The most the SoC deviation charges or discharges, kW.
+    pub charge_power_max_kw: f64,
+    /// A running engine never delivers less than this, kW.
+    pub engine_power_min_kw: f64,
+    /// Below `soc_target - ev_soc_margin` the car does not drive electric.
+    pub ev_soc_margin: f64,
+}
+
+impl Default for RuleBasedParams {
+    fn default() -> Self {
+        RuleBasedParams {
+            ev_speed_max_kmh: 60.0,
+            engine_on_power_kw: 12.0,
+            engine_off_power_kw: 6.0,
+            engine_min_on_s: 5.0,
+            soc_target: None,
+            soc_gain_kw: 200.0,
+            charge_power_max_kw: 8.0,
+            engine_power_min_kw: 6.0,
+            ev_soc_margin: 0.05,
+        }
+    }
+}
+
+impl RuleBasedParams {
+    /// Checks the values: `Err((key, message))`.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let non_negative = |k: &'static str, x: f64| {
+            if x >= 0.0 && x.is_finite() {
+                Ok(())
+            } else {
+                Err((k, format!("must be a finite number >= 0, found {x}")))
+            }
+        };
+        non_negative("strategy.ev_speed_max_kmh", self.ev_speed_max_kmh)?;
+        non_negative("strategy.engine_on_power_kw", self.engine_on_power_kw)?;
+        non_negative("strategy.engine_off_power_kw", self.engine_off_power_kw)?;
+        if self.engine_off_power_kw > self.engine_on_power_kw {
+            return Err((
+                "strategy.engine_off_power_kw",
+                format!(
+                    "must not exceed engine_on_power_kw ({}) (hysteresis), found {}",
+                    self.engine_on_power_kw, self.engine_off_power_kw
+                ),
+            ));
+        }
+        non_negative("strategy.engine_min_on_s", self.engine_min_on_s)?;
+        if let Some(t) = self.soc_target {
+            if !(0.0..=1.0).contains(&t) {
+                return Err(("strategy.soc_target", format!("must lie in [0, 1], found {t}")));
+            }
+        }
+        non_negative("strategy.soc_gain_kw", self.soc_gain_kw)?;
+        non_negative("strategy.charge_power_max_kw", self.charge_power_max_kw)?;
+        non_negative("strategy.engine_power_min_kw", self.engine_power_min_kw)?;
+        non_negative("strategy.ev_soc_margin", self.ev_soc_margin)?;
+        Ok(())
     }
 }
 

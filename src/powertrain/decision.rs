@@ -16,6 +16,10 @@ pub struct Decision {
     pub ice_torque_nm: f64,
     pub em_speed_rpm: f64,
     pub em_torque_nm: f64,
+    /// The second machine (a power-split's generator MG1, on the sun), rpm;
+    /// signed (it turns both ways). 0 without one.
+    pub em2_speed_rpm: f64,
+    pub em2_torque_nm: f64,
     /// Friction-brake torque at the wheels (>= 0), N m.
     pub friction_brake_torque_nm: f64,
     /// Mesh, clutch-slip and torque-converter losses, kW (>= 0).

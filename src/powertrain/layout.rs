@@ -59,6 +59,11 @@ pub enum Layout {
         axle_ratio: f64,
         axle_efficiency: f64,
     },
+    /// Not parallel: a planetary power split (`crate::powertrain::power_split`),
+    /// MG2 on the ring, MG1 (the second machine) on the sun. None of the
+    /// parallel layouts' questions below apply to it; the parallel solver
+    /// (`ops`) is never used on it.
+    PowerSplit(crate::powertrain::power_split::PlanetarySet),
 }
 
 impl Default for Layout {
@@ -69,7 +74,12 @@ impl Default for Layout {
 
 impl Layout {
     /// The `[machine] position` strings, in the order of the docs.
-    pub const NAMES: &'static [&'static str] = &["p0", "p2", "p2.5", "p4"];
+    pub const NAMES: &'static [&'static str] = &["p0", "p2", "p2.5", "p4", "power-split"];
+
+    /// True for the layouts of a parallel hybrid (the ones `ops` solves).
+    pub fn is_parallel(&self) -> bool {
+        !matches!(self, Layout::PowerSplit(_))
+    }
 
     pub fn name(&self) -> &'static str {
         match self {
@@ -77,6 +87,7 @@ impl Layout {
             Layout::P2 => "p2",
             Layout::P25 => "p2.5",
             Layout::P4 { .. } => "p4",
+            Layout::PowerSplit(_) => "power-split",
         }
     }
 
@@ -88,6 +99,7 @@ impl Layout {
             Layout::P2 => (1..=gb.n_gears()).collect(),
             Layout::P25 => gb.machine_gears().collect(),
             Layout::P4 { .. } => vec![1],
+            Layout::PowerSplit(_) => Vec::new(),
         }
     }
 
@@ -109,6 +121,7 @@ impl Layout {
             }
             Layout::P2 | Layout::P0 { .. } => g,
             Layout::P4 { .. } => 1,
+            Layout::PowerSplit(_) => 0,
         }
     }
 
@@ -126,7 +139,7 @@ impl Layout {
                 axle_ratio,
                 axle_efficiency,
             } => Some((*axle_ratio, *axle_efficiency)),
-            Layout::P0 { .. } => None,
+            Layout::P0 { .. } | Layout::PowerSplit(_) => None,
         }
     }
 
@@ -139,7 +152,7 @@ impl Layout {
         match self {
             Layout::P2 => Some(1.0),
             Layout::P0 { belt_ratio, .. } => Some(*belt_ratio),
-            Layout::P25 | Layout::P4 { .. } => None,
+            Layout::P25 | Layout::P4 { .. } | Layout::PowerSplit(_) => None,
         }
     }
 
@@ -166,7 +179,7 @@ impl Layout {
         match self {
             Layout::P25 => g % 2 == 1,
             Layout::P4 { .. } => true,
-            Layout::P2 | Layout::P0 { .. } => false,
+            Layout::P2 | Layout::P0 { .. } | Layout::PowerSplit(_) => false,
         }
     }
 }
@@ -179,5 +192,6 @@ pub fn supported_gearboxes(layout: &Layout) -> &'static [&'static str] {
         Layout::P2 => &["dct", "amt", "automatic"],
         Layout::P0 { .. } => &["dct", "amt", "automatic", "manual"],
         Layout::P4 { .. } => &["dct", "amt", "automatic", "manual"],
+        Layout::PowerSplit(_) => &[],
     }
 }

@@ -15,7 +15,10 @@
 //! - the road: `road_load` (the tractive force) and `demand` (what a cycle
 //!   step asks of the wheels);
 //! - a step: `decision` (what a strategy chose) and `ops` (the one
-//!   operating-point solver every hybrid strategy builds its decisions from).
+//!   operating-point solver every parallel hybrid strategy builds its
+//!   decisions from), `power_split` (the planetary e-CVT: Willis, the torque
+//!   balance and a step's operating points with the engine standing,
+//!   spinning or on its efficient line).
 //!
 //! [`Powertrain`] is the assembly of them all. `crate::vehicle` reads a
 //! vehicle file into one (a [`crate::vehicle::Vehicle`] is a powertrain with
@@ -34,6 +37,7 @@ pub mod interp;
 pub mod layout;
 pub mod machine;
 pub mod ops;
+pub mod power_split;
 pub mod road_load;
 pub mod thermal;
 
@@ -66,6 +70,8 @@ pub struct Powertrain {
     /// Where the machine sits (meaningful only with a machine).
     pub layout: Layout,
     pub machine: Option<Machine>,
+    /// The second machine: a power-split's generator MG1 (`[machine2]`).
+    pub machine2: Option<Machine>,
     pub battery: Option<Battery>,
 }
 

@@ -710,6 +710,7 @@ impl GearOp {
             // `t_max` is the full-load torque at `ice_speed_rpm`, looked up once.
             ice_at_full_load: t_e >= self.t_max - 1e-9,
             demand_met,
+            ..Decision::default()
         }
     }
 }

@@ -4,6 +4,7 @@
 
 use crate::powertrain::battery::Charge;
 use crate::powertrain::gearbox::{shaft_of, Shaft};
+use crate::powertrain::power_split::machines_power_kw;
 use crate::powertrain::Powertrain;
 use crate::powertrain::{Decision, Demand};
 use crate::simulate::trace::{Mode, State, StepRecord};
@@ -29,16 +30,14 @@ pub fn evaluate(
     };
     *fuel_cum_g += fuel_rate_gps * d.h_s;
 
+    // Both machines of a power split (the second, MG1, only there).
     let (em_power_elec_kw, em_power_mech_kw) = match &v.machine {
-        Some(m) if dec.em_torque_nm != 0.0 => {
-            let e = m.electrical_power(dec.em_speed_rpm, dec.em_torque_nm);
-            clamped |= e.clamped;
-            (
-                e.power_kw,
-                dec.em_torque_nm * rpm_to_radps(dec.em_speed_rpm) / 1000.0,
-            )
+        Some(m) => {
+            let (elec, mech, c) = machines_power_kw(m, v.machine2.as_ref(), dec);
+            clamped |= c;
+            (elec, mech)
         }
-        _ => (0.0, 0.0),
+        None => (0.0, 0.0),
     };
 
     let (batt_current_a, batt_voltage_v, batt_power_kw, soc_next, em_current_a, aux_power_kw) =

@@ -12,6 +12,9 @@
 //!   equivalence factor found by shooting.
 //! - `dp`: dynamic programming over (SoC grid x gear x engine on/off), the
 //!   global optimum on its grid.
+//! - `rule-based` and, on a power split, `ecms`: the power split's state
+//!   machine and its ECMS over the planetary set's own control set
+//!   (`power_split`).
 //! - `shift-map`: a gear shift map on (vehicle speed, wheel torque) with
 //!   hysteresis, and an SoC target over speed driving the load-point shift.
 //!
@@ -22,6 +25,7 @@
 pub mod controls;
 pub mod dp;
 pub mod ecms;
+pub mod power_split;
 pub mod schedule;
 pub mod shift_map;
 pub mod thesis;
@@ -46,6 +50,10 @@ pub enum Strategy {
     Ecms(Box<ecms::EcmsStrategy>),
     Dp(Box<dp::DpStrategy>),
     ShiftMap(shift_map::ShiftMapStrategy),
+    /// A power split's rule-based state machine.
+    SplitRules(Box<power_split::RuleBased>),
+    /// ECMS over a power split's control set.
+    SplitEcms(Box<power_split::Ecms>),
 }
 
 /// What a planning strategy found before the first step.
@@ -61,7 +69,14 @@ impl Strategy {
     /// only keep their parameters; the optimising ones plan the whole cycle
     /// here (the control set, the equivalence factor, the cost-to-go).
     pub fn new(config: &StrategyConfig, vehicle: &Vehicle, cycle: &Cycle) -> Strategy {
+        let split = !vehicle.layout.is_parallel() && vehicle.is_hybrid();
         match config {
+            StrategyConfig::Ecms(p) if split => {
+                Strategy::SplitEcms(Box::new(power_split::Ecms::new(p.clone(), vehicle, cycle)))
+            }
+            StrategyConfig::RuleBased(p) => {
+                Strategy::SplitRules(Box::new(power_split::RuleBased::new(p.clone(), vehicle)))
+            }
             StrategyConfig::Thesis(p) => Strategy::Thesis(thesis::ThesisStrategy::new(p.clone())),
             StrategyConfig::ShiftSchedule(p) => {
                 Strategy::ShiftSchedule(schedule::ScheduleStrategy::new(p.clone(), vehicle))
@@ -83,6 +98,7 @@ impl Strategy {
         match self {
             Strategy::Ecms(s) => Some(Report::Ecms(s.report().clone())),
             Strategy::Dp(s) => Some(Report::Dp(s.report().clone())),
+            Strategy::SplitEcms(s) => Some(Report::Ecms(s.report().clone())),
             _ => None,
         }
     }
@@ -96,6 +112,8 @@ impl Strategy {
             Strategy::Ecms(s) => s.decide(vehicle, demand, charge.soc),
             Strategy::Dp(s) => s.decide(vehicle, demand, charge.soc),
             Strategy::ShiftMap(s) => s.decide(vehicle, demand, charge),
+            Strategy::SplitRules(s) => s.decide(vehicle, demand, charge),
+            Strategy::SplitEcms(s) => s.decide(vehicle, demand, charge),
         }
     }
 }

@@ -24,8 +24,14 @@ pub struct VehicleConfig {
     #[serde(default)]
     pub auxiliaries: AuxiliariesConfig,
     pub engine: EngineConfig,
-    pub gearbox: GearboxConfig,
+    /// Absent only for a power-split hybrid (its `[power_split]` holds the
+    /// final drive).
+    pub gearbox: Option<GearboxConfig>,
     pub machine: Option<MachineConfig>,
+    /// The second machine: a power-split's generator MG1 on the sun.
+    pub machine2: Option<MachineConfig>,
+    /// The planetary set of `[machine] position = "power-split"`.
+    pub power_split: Option<PowerSplitConfig>,
     pub battery: Option<BatteryConfig>,
     /// Absent: the layout's default (`vehicle::default_strategy`).
     pub strategy: Option<StrategyConfig>,
@@ -245,8 +251,8 @@ pub struct MachineConfig {
     /// Machine speed / the speed of what it drives (for the P2.5 layout the
     /// even input shaft: the same as gearbox.machine_step_ratio).
     pub speed_ratio: Option<f64>,
-    /// Where the machine sits: "p2.5" (default), "p2", "p0" or "p4" (see
-    /// `crate::powertrain::layout`).
+    /// Where the machine sits: "p2.5" (default), "p2", "p0", "p4" or
+    /// "power-split" (see `crate::powertrain::layout`).
     pub position: Option<String>,
     /// P0: machine speed / engine speed (belt pulley ratio).
     pub belt_ratio: Option<f64>,
@@ -257,6 +263,26 @@ pub struct MachineConfig {
     pub axle_ratio: Option<f64>,
     /// P4: efficiency of the machine's axle reduction (default 0.97).
     pub axle_efficiency: Option<f64>,
+}
+
+/// `[power_split]`: the planetary set of a power-split hybrid
+/// (`crate::powertrain::power_split`). The set is given by its tooth numbers
+/// or by `planetary_ratio` ρ = sun teeth / ring teeth.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PowerSplitConfig {
+    pub sun_teeth: Option<f64>,
+    pub ring_teeth: Option<f64>,
+    /// ρ = Z_sun / Z_ring, in (0, 1).
+    pub planetary_ratio: Option<f64>,
+    /// MG2 speed / ring speed (default 1: MG2 on the ring).
+    pub mg2_reduction_ratio: Option<f64>,
+    /// Default 0.97 (assumed, one spur stage).
+    pub mg2_reduction_efficiency: Option<f64>,
+    /// Ring speed / wheel speed (counter gears and differential).
+    pub final_drive_ratio: f64,
+    /// Default 0.97 (assumed, as a P4 axle).
+    pub final_drive_efficiency: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

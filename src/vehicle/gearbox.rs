@@ -81,11 +81,11 @@ fn refuse(ck: &Checker, keys: &[(&'static str, bool)], why: &str) -> Result<()> 
 
 pub(super) fn build(
     c: &VehicleConfig,
+    g: &GearboxConfig,
     ck: &Checker,
     engine: &Engine,
     wheel_radius_m: f64,
 ) -> Result<Gearbox> {
-    let g = &c.gearbox;
     let hybrid = c.machine.is_some();
     if g.kind == GearboxKind::Cvt && hybrid {
         return Err(ck.err(

@@ -9,6 +9,7 @@
 
 pub mod config;
 mod gearbox;
+mod power_split;
 pub mod strategy_choice;
 
 use std::path::{Path, PathBuf};
@@ -604,14 +605,24 @@ fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehi
         engine.thermal = Some(resolved);
     }
 
-    // Gearbox.
-    let gearbox = gearbox::build(c, &ck, &engine, body.wheel_radius_m)?;
+    // Gearbox (a power split has none: its final drive stands for it).
+    let split = power_split::check_tables(c, &ck)?;
+    let gearbox = match (&split, &c.gearbox) {
+        (Some(_), _) => power_split::final_drive_gearbox(c, &ck)?,
+        (None, Some(g)) => gearbox::build(c, g, &ck, &engine, body.wheel_radius_m)?,
+        (None, None) => {
+            return Err(ck.err(
+                "gearbox",
+                "missing: every vehicle but a power-split hybrid needs a [gearbox] table".into(),
+            ))
+        }
+    };
 
     // Machine and battery (hybrids).
     let machine = match &c.machine {
         Some(m) => Some(match m.model {
-            config::ComponentModel::Map => machine_from_maps(m, &ck, base, &mut inputs)?,
-            config::ComponentModel::Generic => machine_from_spec(m, &ck)?,
+            config::ComponentModel::Map => machine_from_maps(m, "machine", &ck, base, &mut inputs)?,
+            config::ComponentModel::Generic => machine_from_spec(m, "machine", &ck)?,
         }),
         None => None,
     };
@@ -719,12 +730,23 @@ fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehi
             "a hybrid needs both a [machine] and a [battery] table".into(),
         ));
     }
-    let layout = match &c.machine {
-        Some(mc) => build_layout(mc, &ck, &gearbox)?,
-        None => Layout::default(),
+    let machine2 = match &c.machine2 {
+        Some(m) => Some(match m.model {
+            config::ComponentModel::Map => {
+                machine_from_maps(m, "machine2", &ck, base, &mut inputs)?
+            }
+            config::ComponentModel::Generic => machine_from_spec(m, "machine2", &ck)?,
+        }),
+        None => None,
+    };
+    let layout = match (&c.machine, &split) {
+        (Some(_), Some(set)) => Layout::PowerSplit(*set),
+        (Some(mc), None) => build_layout(mc, &ck, &gearbox)?,
+        (None, _) => Layout::default(),
     };
     let strategy = match &c.strategy {
         Some(s) => s.clone(),
+        None if split.is_some() => StrategyConfig::RuleBased(Default::default()),
         None => default_strategy(machine.is_some(), &gearbox).map_err(|m| ck.err("strategy", m))?,
     };
     strategy
@@ -747,6 +769,7 @@ fn build(c: &VehicleConfig, file: &Path, base: &Path, text: &str) -> Result<Vehi
             gearbox,
             layout,
             machine,
+            machine2,
             battery,
         },
         strategy,
@@ -960,23 +983,24 @@ fn engine_from_spec(
 /// The machine of measured map files (`model = "map"`).
 fn machine_from_maps(
     m: &config::MachineConfig,
+    table: &str,
     ck: &Checker,
     base: &Path,
     inputs: &mut Vec<(String, String)>,
 ) -> Result<Machine> {
     for (key, given) in [
-        ("machine.rated_power_kw", m.rated_power_kw.is_some()),
-        ("machine.peak_torque_nm", m.peak_torque_nm.is_some()),
-        ("machine.max_speed_rpm", m.max_speed_rpm.is_some()),
+        (format!("{table}.rated_power_kw"), m.rated_power_kw.is_some()),
+        (format!("{table}.peak_torque_nm"), m.peak_torque_nm.is_some()),
+        (format!("{table}.max_speed_rpm"), m.max_speed_rpm.is_some()),
     ] {
-        refuse_key(ck, key, given, "map")?;
+        refuse_key(ck, &key, given, "map")?;
     }
     let need = |key: &str, v: &Option<PathBuf>| -> Result<PathBuf> {
         v.clone().ok_or_else(|| ck.err(key, "missing (needed by model = \"map\"; or set model = \"generic\" with rated_power_kw and peak_torque_nm)".into()))
     };
     let eff = read_map_file(
         base,
-        &need("machine.efficiency_map_csv", &m.efficiency_map_csv)?,
+        &need(&format!("{table}.efficiency_map_csv"), &m.efficiency_map_csv)?,
         &["speed_rpm", "torque_nm", "efficiency"],
         inputs,
     )?;
@@ -997,7 +1021,7 @@ fn machine_from_maps(
     let map = Map2::from_long_csv(&eff, "speed_rpm", "torque_nm", "efficiency")?;
     let lim = read_map_file(
         base,
-        &need("machine.torque_limits_csv", &m.torque_limits_csv)?,
+        &need(&format!("{table}.torque_limits_csv"), &m.torque_limits_csv)?,
         &["speed_rpm", "torque_max_nm", "torque_min_nm"],
         inputs,
     )?;
@@ -1023,17 +1047,17 @@ fn machine_from_maps(
 }
 
 /// The machine generated from its rating (`model = "generic"`).
-fn machine_from_spec(m: &config::MachineConfig, ck: &Checker) -> Result<Machine> {
+fn machine_from_spec(m: &config::MachineConfig, table: &str, ck: &Checker) -> Result<Machine> {
     use crate::powertrain::generic::machine::{generate, MachineSpec};
     refuse_key(
         ck,
-        "machine.efficiency_map_csv",
+        &format!("{table}.efficiency_map_csv"),
         m.efficiency_map_csv.is_some(),
         "generic",
     )?;
     refuse_key(
         ck,
-        "machine.torque_limits_csv",
+        &format!("{table}.torque_limits_csv"),
         m.torque_limits_csv.is_some(),
         "generic",
     )?;
@@ -1041,8 +1065,8 @@ fn machine_from_spec(m: &config::MachineConfig, ck: &Checker) -> Result<Machine>
         v.ok_or_else(|| ck.err(key, "missing: the generic machine model needs it".into()))
     };
     let spec = MachineSpec {
-        rated_power_kw: need("machine.rated_power_kw", m.rated_power_kw)?,
-        peak_torque_nm: need("machine.peak_torque_nm", m.peak_torque_nm)?,
+        rated_power_kw: need(&format!("{table}.rated_power_kw"), m.rated_power_kw)?,
+        peak_torque_nm: need(&format!("{table}.peak_torque_nm"), m.peak_torque_nm)?,
         max_speed_rpm: m.max_speed_rpm,
     };
     let maps = generate(&spec).map_err(|err| ck.err(&err.key, err.message))?;
@@ -1059,7 +1083,8 @@ fn machine_from_spec(m: &config::MachineConfig, ck: &Checker) -> Result<Machine>
 fn machine_step_ratio(c: &VehicleConfig, ck: &Checker) -> Result<Option<f64>> {
     let from_gearbox = c
         .gearbox
-        .machine_step_ratio
+        .as_ref()
+        .and_then(|g| g.machine_step_ratio)
         .map(|r| ck.positive("gearbox.machine_step_ratio", r))
         .transpose()?;
     // Only a P2.5 machine's speed_ratio is its step gear (see build_layout).
