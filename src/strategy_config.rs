@@ -157,6 +157,23 @@ impl StrategyConfig {
         !matches!(self, StrategyConfig::ShiftSchedule(_))
     }
 
+    /// The default parameters of strategy `name` for a vehicle of `layout`
+    /// (`None`: conventional): [`StrategyConfig::default_for`], but ECMS on a
+    /// power split runs without SoC feedback on its factor (`soc_feedback =
+    /// 0`): with the power split's free engine power, the parallel layouts'
+    /// feedback of 50 per unit SoC makes it swing between the ends of its
+    /// control set step by step and burn more (2022 Prius, SoC-corrected:
+    /// FTP-75 4.19 L/100 km at 20 and 4.03 at 0; docs/layouts.md).
+    pub fn default_for_layout(name: &str, layout: Option<Layout>) -> Option<StrategyConfig> {
+        match (name, layout) {
+            ("ecms", Some(l)) if !l.is_parallel() => Some(StrategyConfig::Ecms(EcmsParams {
+                soc_feedback: 0.0,
+                ..EcmsParams::default()
+            })),
+            _ => StrategyConfig::default_for(name),
+        }
+    }
+
     /// The default parameters of strategy `name` (for `--strategy` when the
     /// vehicle file configures another one).
     pub fn default_for(name: &str) -> Option<StrategyConfig> {
@@ -234,6 +251,10 @@ pub struct RuleBasedParams {
     pub engine_power_min_kw: f64,
     /// Below `soc_target - ev_soc_margin` the car does not drive electric.
     pub ev_soc_margin: f64,
+    /// The fraction of the car's kinetic energy expected back by
+    /// regeneration: the SoC aimed at is lowered by that energy's share of
+    /// the pack, so a fast car leaves room for its next stop.
+    pub kinetic_energy_recovery: f64,
 }
 
 impl Default for RuleBasedParams {
@@ -248,6 +269,7 @@ impl Default for RuleBasedParams {
             charge_power_max_kw: 8.0,
             engine_power_min_kw: 6.0,
             ev_soc_margin: 0.05,
+            kinetic_energy_recovery: 0.5,
         }
     }
 }
@@ -284,6 +306,12 @@ impl RuleBasedParams {
         non_negative("strategy.charge_power_max_kw", self.charge_power_max_kw)?;
         non_negative("strategy.engine_power_min_kw", self.engine_power_min_kw)?;
         non_negative("strategy.ev_soc_margin", self.ev_soc_margin)?;
+        if !(0.0..=1.0).contains(&self.kinetic_energy_recovery) {
+            return Err((
+                "strategy.kinetic_energy_recovery",
+                format!("must lie in [0, 1], found {}", self.kinetic_energy_recovery),
+            ));
+        }
         Ok(())
     }
 }

@@ -10,7 +10,9 @@
 //!   user can read, like the thesis TCU. States EV and ENGINE. The power
 //!   asked is the ring's power plus a charging power from the SoC
 //!   deviation, `P_chg = soc_gain_kw × (SoC_target − SoC)` within
-//!   `±charge_power_max_kw`. EV → ENGINE when the power asked exceeds
+//!   `±charge_power_max_kw`, the target lowered by `kinetic_energy_recovery`
+//!   of the car's kinetic energy as a share of the pack (room for the next
+//!   stop's regeneration). EV → ENGINE when the power asked exceeds
 //!   `engine_on_power_kw`, the speed exceeds `ev_speed_max_kmh`, the SoC is
 //!   below `SoC_target − ev_soc_margin`, or EV cannot meet the step; ENGINE
 //!   → EV when the power asked falls below `engine_off_power_kw` (and
@@ -142,6 +144,8 @@ pub struct RuleBased {
     set: PlanetarySet,
     line: EfficientLine,
     soc_target: f64,
+    /// The pack's energy at its target SoC, kJ.
+    pack_kj: f64,
     engine_on: bool,
     on_since_s: f64,
 }
@@ -151,11 +155,16 @@ impl RuleBased {
         let soc_target = params
             .soc_target
             .unwrap_or_else(|| v.battery.as_ref().map_or(0.5, |b| b.soc_initial));
+        let pack_kj = v
+            .battery
+            .as_ref()
+            .map_or(1.0, |b| b.capacity_as() * b.ocv_v(soc_target) / 1000.0);
         RuleBased {
             params,
             set: set_of(v),
             line: line_of(v),
             soc_target,
+            pack_kj,
             engine_on: false,
             on_since_s: f64::NEG_INFINITY,
         }
@@ -169,7 +178,11 @@ impl RuleBased {
             self.engine_on = false;
             return braking_point(&st, w).map_or_else(|| idle_decision(d), |p| p.decision);
         }
-        let p_chg = (p.soc_gain_kw * (self.soc_target - charge.soc))
+        // The SoC aimed at: the target less the share of the pack the car's
+        // kinetic energy will give back.
+        let kinetic_kj = 0.5 * v.body.test_mass_kg * d.speed_mps * d.speed_mps / 1000.0;
+        let goal = self.soc_target - p.kinetic_energy_recovery * kinetic_kj / self.pack_kj;
+        let p_chg = (p.soc_gain_kw * (goal - charge.soc))
             .clamp(-p.charge_power_max_kw, p.charge_power_max_kw);
         let p_ask = st.ring_power_kw() + p_chg;
         let ev = st.ev(None).filter(|e| fits(e, w));

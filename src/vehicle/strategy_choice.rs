@@ -15,7 +15,7 @@ pub fn resolve_strategy(vehicle: &Vehicle, name: Option<&str>) -> Result<Strateg
     let config = match name {
         None => return Ok(vehicle.strategy.clone()),
         Some(n) if n == vehicle.strategy.name() => return Ok(vehicle.strategy.clone()),
-        Some(n) => StrategyConfig::default_for(n).ok_or_else(|| {
+        Some(n) => StrategyConfig::default_for_layout(n, vehicle.is_hybrid().then_some(vehicle.layout)).ok_or_else(|| {
             Error::invalid(
                 format!("--strategy {n}"),
                 format!("unknown strategy or one without default parameters; known strategies: {} (shift-schedule needs vehicle-specific speeds in the vehicle file)", StrategyConfig::NAMES.join(", ")),

@@ -12,7 +12,8 @@
 //!   invariants on every step), `strategies`, `cycles`, `layouts` (every
 //!   layout × gearbox), `generic_models` (the spec-sheet models against
 //!   measured maps), `engines` (the generic warm-up, a fleet row's engine
-//!   technology, coast-down road loads with a negative F1), `gearboxes`
+//!   technology, coast-down road loads with a negative F1), `power_split`
+//!   (the planetary set on every step of the shipped Prius), `gearboxes`
 //!   (generated ratios against published sets, the CVT on every step, shift
 //!   lines in rpm, the EPA manual shift points);
 //! - pinned results: `regression` (the shipped vehicles' fuel and counts);
@@ -36,6 +37,7 @@ mod gearboxes;
 mod generic_models;
 mod layouts;
 mod physics;
+mod power_split;
 mod project;
 mod ranking_cli;
 mod ranking_database;
