@@ -340,7 +340,6 @@ impl<'a> SplitStep<'a> {
         } else {
             (0.0, 0.0)
         };
-        let w_e = rpm_to_radps(engine_rpm);
         let n_mg1 = self.mg1_speed_rpm(engine_rpm);
         let (g_lo, g_hi) = signed_limits(self.mg1, n_mg1)?;
         let t_mg1 = set.mg1_torque_for_carrier(t_carrier);
@@ -360,6 +359,61 @@ impl<'a> SplitStep<'a> {
         if t_mg2 < m_lo - 1e-9 || t_mg2 > m_hi + 1e-9 {
             return None;
         }
+        self.assemble(engine_rpm, engine_nm, fired, t_acc, t_carrier, n_mg1, t_mg1, t_mg2)
+    }
+
+    /// The point of a traction step the set cannot meet: the engine at
+    /// `engine_rpm` / `engine_nm` (firing), MG2 at `mg2_fraction` of its
+    /// motoring limit; the wheels get less than asked (`demand_met = false`),
+    /// every component inside its limits. `None` when MG1 cannot hold the
+    /// engine there.
+    pub fn saturated(&self, engine_rpm: f64, engine_nm: f64, mg2_fraction: f64) -> Option<SplitPoint> {
+        let set = &self.set;
+        let t_acc = crate::powertrain::ops::accessory_torque_nm(self.aux_mechanical_kw, engine_rpm);
+        let t_carrier = engine_nm - t_acc;
+        let n_mg1 = self.mg1_speed_rpm(engine_rpm);
+        let (g_lo, g_hi) = signed_limits(self.mg1, n_mg1)?;
+        let t_mg1 = set.mg1_torque_for_carrier(t_carrier);
+        if t_mg1 < g_lo - 1e-9 || t_mg1 > g_hi + 1e-9 {
+            return None;
+        }
+        let (_, m_hi) = self.mg2_limits?;
+        let mut p = self.assemble(engine_rpm, engine_nm, true, t_acc, t_carrier, n_mg1, t_mg1, m_hi * mg2_fraction.clamp(0.0, 1.0))?;
+        p.decision.demand_met = false;
+        Some(p)
+    }
+
+    /// Everything at rest but the wheels: the engine standing, MG1 idling at
+    /// its Willis speed, MG2 turning unloaded, the friction brakes holding a
+    /// braking demand (a traction demand unmet).
+    pub fn at_rest(&self) -> Decision {
+        Decision {
+            em_speed_rpm: self.mg2_speed_rpm,
+            em2_speed_rpm: self.mg1_speed_rpm(0.0),
+            friction_brake_torque_nm: (-self.demand.wheel_torque_nm).max(0.0),
+            demand_met: self.demand.wheel_torque_nm <= 0.0,
+            ..Decision::default()
+        }
+    }
+
+    /// The decision of a checked operating point; MG2's torque given.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        &self,
+        engine_rpm: f64,
+        engine_nm: f64,
+        fired: bool,
+        t_acc: f64,
+        t_carrier: f64,
+        n_mg1: f64,
+        t_mg1: f64,
+        t_mg2: f64,
+    ) -> Option<SplitPoint> {
+        let set = &self.set;
+        let running = engine_rpm > 0.0;
+        let w_e = rpm_to_radps(engine_rpm);
+        let braking = self.demand.wheel_torque_nm < 0.0;
+        let ring_e = set.ring_torque_from_carrier(t_carrier);
         let w_mg2 = rpm_to_radps(self.mg2_speed_rpm);
         let ring_mg2 = wheel_torque_from_source(t_mg2, set.mg2_ratio, set.mg2_efficiency);
         let ring = ring_e + ring_mg2;

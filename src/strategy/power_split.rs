@@ -86,16 +86,6 @@ fn fits(p: &SplitPoint, w: (f64, f64)) -> bool {
     p.p_elec_kw >= w.0 - 1e-9 && p.p_elec_kw <= w.1 + 1e-9
 }
 
-/// Everything at rest, the friction brakes holding a braking demand: the
-/// step no machine can serve (MG2 beyond its top speed), flagged when it
-/// asked for traction.
-fn idle_decision(d: &Demand) -> Decision {
-    Decision {
-        friction_brake_torque_nm: (-d.wheel_torque_nm).max(0.0),
-        demand_met: d.wheel_torque_nm <= 0.0 || d.standstill,
-        ..Decision::default()
-    }
-}
 
 /// Standstill or braking: the engine stands (or spins unfuelled where MG1
 /// would over-speed), MG2 regenerates within its and the battery's limits.
@@ -112,29 +102,29 @@ fn braking_point(st: &SplitStep, w: (f64, f64)) -> Option<SplitPoint> {
         .filter(|p| fits(p, w))
 }
 
-/// The best the set can do when nothing fits: the engine at its most on
-/// the line and MG2 at its limit, flagged unmet (never outside a limit).
+/// The best the set can do when nothing fits: the engine at the most power
+/// on the line MG1 can hold, MG2 at the largest share of its motoring limit
+/// the battery window allows; flagged unmet, never outside a limit.
 fn best_effort(st: &SplitStep, line: &EfficientLine, w: (f64, f64)) -> Decision {
-    let mut best: Option<SplitPoint> = None;
     for j in (0..=20).rev() {
         let p_kw = line.power_max_kw() * j as f64 / 20.0;
-        if let Some(p) = st.on_line(line, p_kw) {
-            if fits(&p, w) {
-                best = Some(p);
-                break;
+        let Some(on) = st.on_line(line, p_kw).map(|p| p.decision).or_else(|| {
+            let (lo, hi) = st.engine_speed_range_rpm()?;
+            let n = line.speed_at(p_kw).clamp(lo, hi);
+            let t = (p_kw * 1000.0 / crate::units::rpm_to_radps(n)).min(st.engine.torque_max_nm(n));
+            st.saturated(n, t, 0.0).map(|p| p.decision)
+        }) else {
+            continue;
+        };
+        for i in (0..=10).rev() {
+            if let Some(p) = st.saturated(on.ice_speed_rpm, on.ice_torque_nm, i as f64 / 10.0) {
+                if fits(&p, w) {
+                    return p.decision;
+                }
             }
         }
     }
-    match best {
-        Some(p) => Decision {
-            demand_met: false,
-            ..p.decision
-        },
-        None => Decision {
-            demand_met: false,
-            ..idle_decision(&st.demand)
-        },
-    }
+    st.at_rest()
 }
 
 /// The power-split rule-based strategy (see the module docs).
@@ -176,7 +166,7 @@ impl RuleBased {
         let p = &self.params;
         if d.standstill || d.wheel_torque_nm <= 0.0 {
             self.engine_on = false;
-            return braking_point(&st, w).map_or_else(|| idle_decision(d), |p| p.decision);
+            return braking_point(&st, w).map_or_else(|| st.at_rest(), |p| p.decision);
         }
         // The SoC aimed at: the target less the share of the pack the car's
         // kinetic energy will give back.
@@ -338,7 +328,7 @@ impl Ecms {
             let st = split_step(v, self.set, d);
             return match braking_point(&st, w) {
                 Some(p) => (p.decision, p.fuel_gps, false),
-                None => (idle_decision(d), 0.0, true),
+                None => (st.at_rest(), 0.0, true),
             };
         }
         let lhv = v.engine.fuel_lhv_mj_per_kg;
