@@ -35,8 +35,14 @@ impl StrategyConfig {
     }
 
     /// Names accepted by `--strategy`.
-    pub const NAMES: &'static [&'static str] =
-        &["thesis", "ecms", "dp", "shift-map", "shift-schedule", "rule-based"];
+    pub const NAMES: &'static [&'static str] = &[
+        "thesis",
+        "ecms",
+        "dp",
+        "shift-map",
+        "shift-schedule",
+        "rule-based",
+    ];
 
     /// Checks the parameters of the strategies beyond the thesis against the
     /// gearbox: `Err((key, message))`.
@@ -79,7 +85,8 @@ impl StrategyConfig {
         }
         if let Some(layout) = hybrid {
             let split = !layout.is_parallel();
-            let ok_on_split = matches!(self, StrategyConfig::RuleBased(_) | StrategyConfig::Ecms(_));
+            let ok_on_split =
+                matches!(self, StrategyConfig::RuleBased(_) | StrategyConfig::Ecms(_));
             if split && !ok_on_split {
                 return Err(err("strategy.kind", format!("the `{}` strategy is not modelled for [machine] position = \"{}\"; use kind = \"rule-based\" (its default) or \"ecms\"", self.name(), layout.name())));
             }
@@ -299,7 +306,10 @@ impl RuleBasedParams {
         non_negative("strategy.engine_min_on_s", self.engine_min_on_s)?;
         if let Some(t) = self.soc_target {
             if !(0.0..=1.0).contains(&t) {
-                return Err(("strategy.soc_target", format!("must lie in [0, 1], found {t}")));
+                return Err((
+                    "strategy.soc_target",
+                    format!("must lie in [0, 1], found {t}"),
+                ));
             }
         }
         non_negative("strategy.soc_gain_kw", self.soc_gain_kw)?;

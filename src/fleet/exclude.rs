@@ -84,19 +84,32 @@ impl ExcludeTable {
                 .from_reader(l.as_bytes());
             match reader.records().next() {
                 Some(Ok(r)) => Ok(r.iter().map(str::to_string).collect()),
-                Some(Err(e)) => Err(Error::line(path, line, format!("not a valid CSV line: {e}"))),
+                Some(Err(e)) => Err(Error::line(
+                    path,
+                    line,
+                    format!("not a valid CSV line: {e}"),
+                )),
                 None => Ok(Vec::new()),
             }
         };
         let (n, header) = match lines.next() {
             Some((n, l)) => (n, split(n, l)?),
-            None => return Err(Error::file(path, "empty: expected a header line and models")),
+            None => {
+                return Err(Error::file(
+                    path,
+                    "empty: expected a header line and models",
+                ))
+            }
         };
         if header != COLUMNS {
             return Err(Error::line(
                 path,
                 n,
-                format!("expected the header `{}`, found `{}`", COLUMNS.join(","), header.join(",")),
+                format!(
+                    "expected the header `{}`, found `{}`",
+                    COLUMNS.join(","),
+                    header.join(",")
+                ),
             ));
         }
         let mut rules = Vec::new();
@@ -106,7 +119,12 @@ impl ExcludeTable {
                 return Err(Error::line(
                     path,
                     line,
-                    format!("expected {} cells ({}), found {}", COLUMNS.len(), COLUMNS.join(","), c.len()),
+                    format!(
+                        "expected {} cells ({}), found {}",
+                        COLUMNS.len(),
+                        COLUMNS.join(","),
+                        c.len()
+                    ),
                 ));
             }
             if c[0].is_empty() || c[1].is_empty() || c[3].is_empty() || c[4].is_empty() {
@@ -121,13 +139,14 @@ impl ExcludeTable {
             } else {
                 match c[2].parse::<f64>() {
                     Ok(v) if v > 0.0 && v.is_finite() => Some(v),
-                    _ => {
-                        return Err(Error::line(
-                            path,
-                            line,
-                            format!("column `displacement_l`: expected a number > 0 or nothing, found `{}`", c[2]),
-                        ))
-                    }
+                    _ => return Err(Error::line(
+                        path,
+                        line,
+                        format!(
+                            "column `displacement_l`: expected a number > 0 or nothing, found `{}`",
+                            c[2]
+                        ),
+                    )),
                 }
             };
             rules.push(ExcludeRule {
@@ -146,7 +165,12 @@ impl ExcludeTable {
     }
 
     /// The first line matching a row's make, model and displacement.
-    pub fn find(&self, make: &str, model: &str, displacement_l: Option<f64>) -> Option<&ExcludeRule> {
+    pub fn find(
+        &self,
+        make: &str,
+        model: &str,
+        displacement_l: Option<f64>,
+    ) -> Option<&ExcludeRule> {
         let model = model.trim().to_ascii_lowercase();
         self.rules.iter().find(|r| {
             r.make.eq_ignore_ascii_case(make.trim())
@@ -173,13 +197,21 @@ mod tests {
         .unwrap();
         assert_eq!(t.find("toyota", "Sienna AWD", Some(2.487)).unwrap().line, 3);
         assert!(t.find("Ford", "Escape FHEV", Some(1.5)).is_none());
-        assert_eq!(t.find("FORD", "escape fhev awd", Some(2.488)).unwrap().line, 4);
+        assert_eq!(
+            t.find("FORD", "escape fhev awd", Some(2.488)).unwrap().line,
+            4
+        );
         assert!(t.find("TOYOTA", "CAMRY", Some(2.5)).is_none());
-        let e = ExcludeTable::parse("make,model,displacement_l,reason,source\nA,B,,,x\n", Path::new("h.csv"))
+        let e = ExcludeTable::parse(
+            "make,model,displacement_l,reason,source\nA,B,,,x\n",
+            Path::new("h.csv"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("h.csv:2") && e.contains("reason"), "{e}");
+        let e = ExcludeTable::parse("make,model\n", Path::new("h.csv"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("h.csv:2") && e.contains("reason"), "{e}");
-        let e = ExcludeTable::parse("make,model\n", Path::new("h.csv")).unwrap_err().to_string();
         assert!(e.contains("h.csv:1") && e.contains("header"), "{e}");
     }
 }

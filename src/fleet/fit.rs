@@ -148,7 +148,10 @@ impl FitSpec {
         if self.folds < 2 {
             return Err(at(
                 "folds".into(),
-                format!("{}: at least 2 folds (one left out, the rest fitted)", self.folds),
+                format!(
+                    "{}: at least 2 folds (one left out, the rest fitted)",
+                    self.folds
+                ),
             ));
         }
         if self.iterations == 0 {
@@ -176,7 +179,10 @@ impl FitSpec {
             if !tests.contains(t) {
                 return Err(at(
                     format!("weights.{t}"),
-                    format!("no [[fleet.tests]] is named `{t}` (there are {})", tests.join(", ")),
+                    format!(
+                        "no [[fleet.tests]] is named `{t}` (there are {})",
+                        tests.join(", ")
+                    ),
                 ));
             }
             if !(*w >= 0.0 && w.is_finite()) {
@@ -198,7 +204,10 @@ impl FitSpec {
         if self.constants.len() > MAX_CONSTANTS {
             return Err(at(
                 "constants".into(),
-                format!("{} constants; at most {MAX_CONSTANTS} can be fitted", self.constants.len()),
+                format!(
+                    "{} constants; at most {MAX_CONSTANTS} can be fitted",
+                    self.constants.len()
+                ),
             ));
         }
         for (i, c) in self.constants.iter().enumerate() {
@@ -238,7 +247,9 @@ impl FitSpec {
             }
             if let Some(a) = &c.applies {
                 if a.equals.is_empty() {
-                    return Err(bad("applies.equals is empty: it would apply to no vehicle".into()));
+                    return Err(bad(
+                        "applies.equals is empty: it would apply to no vehicle".into()
+                    ));
                 }
             }
         }
@@ -255,10 +266,8 @@ impl FitSpec {
 /// number of vehicles per group; returns the fold of each group.
 pub fn assign_folds(sizes: &[(String, usize)], folds: usize, seed: u64) -> BTreeMap<String, usize> {
     let mut rng = Rng::new(seed);
-    let mut order: Vec<(&str, usize, f64)> = sizes
-        .iter()
-        .map(|(g, n)| (g.as_str(), *n, 0.0))
-        .collect();
+    let mut order: Vec<(&str, usize, f64)> =
+        sizes.iter().map(|(g, n)| (g.as_str(), *n, 0.0)).collect();
     order.sort_by(|a, b| a.0.cmp(b.0));
     for o in &mut order {
         o.2 = rng.next_f64();
@@ -378,7 +387,11 @@ impl Ctx<'_> {
     }
 
     /// Cars `which` at their points `u_of(car)` (in parallel, in order).
-    fn eval_many(&self, which: &[usize], u_of: &(dyn Fn(usize) -> Vec<f64> + Sync)) -> Result<Vec<State>> {
+    fn eval_many(
+        &self,
+        which: &[usize],
+        u_of: &(dyn Fn(usize) -> Vec<f64> + Sync),
+    ) -> Result<Vec<State>> {
         self.pool.install(|| {
             which
                 .par_iter()
@@ -412,7 +425,11 @@ impl Ctx<'_> {
             .map(|&c| vec![vec![0.0; self.cars[c].active.len()]; self.cars[c].tests.len()])
             .collect();
         for (&(k, c, j), (step, s)) in pairs.iter().zip(cols) {
-            let a = self.cars[c].active.iter().position(|&x| x == j).expect("active");
+            let a = self.cars[c]
+                .active
+                .iter()
+                .position(|&x| x == j)
+                .expect("active");
             for (i, row) in out[k].iter_mut().enumerate() {
                 let d = (s.r[i] - at[k].r[i]) / step;
                 row[a] = if d.is_finite() { d } else { 0.0 };
@@ -468,7 +485,12 @@ impl Ctx<'_> {
                 if !r.is_finite() {
                     continue;
                 }
-                let w = self.weights[t] * if r.abs() <= self.delta { 1.0 } else { self.delta / r.abs() };
+                let w = self.weights[t]
+                    * if r.abs() <= self.delta {
+                        1.0
+                    } else {
+                        self.delta / r.abs()
+                    };
                 for (ai, &ji) in car.active.iter().enumerate() {
                     g[ji] += w * jc[i][ai] * r;
                     for (bi, &jb) in car.active.iter().enumerate() {
@@ -482,7 +504,10 @@ impl Ctx<'_> {
         }
         let rhs: Vec<f64> = g.iter().map(|x| -x).collect();
         let d = solve(a, rhs);
-        u.iter().zip(&d).map(|(&ui, &di)| (ui + di).clamp(0.0, 1.0)).collect()
+        u.iter()
+            .zip(&d)
+            .map(|(&ui, &di)| (ui + di).clamp(0.0, 1.0))
+            .collect()
     }
 
     /// Fits on cars `which` from `u0` with their states and Jacobian there.
@@ -512,7 +537,11 @@ impl Ctx<'_> {
             }
             let tried = self.eval_many(which, &|_| trial.clone())?;
             // Broyden's update of each car's rows on its own constants.
-            for ((&c, jc), (s_new, s_old)) in which.iter().zip(jac.iter_mut()).zip(tried.iter().zip(&states)) {
+            for ((&c, jc), (s_new, s_old)) in which
+                .iter()
+                .zip(jac.iter_mut())
+                .zip(tried.iter().zip(&states))
+            {
                 let car = &self.cars[c];
                 let dx: Vec<f64> = car.active.iter().map(|&j| du[j]).collect();
                 let nn: f64 = dx.iter().map(|d| d * d).sum();
@@ -608,11 +637,21 @@ pub fn run(
 ) -> Result<FitOutcome> {
     let t0 = std::time::Instant::now();
     let table = &inputs.table;
-    let weights: Vec<f64> = inputs.spec.tests.iter().map(|t| spec.weight(&t.name)).collect();
+    let weights: Vec<f64> = inputs
+        .spec
+        .tests
+        .iter()
+        .map(|t| spec.weight(&t.name))
+        .collect();
     // Makers and folds.
     let makers: Vec<String> = simulated
         .iter()
-        .map(|&i| table.cell(&spec.group_column, vehicles[i].rows[0]).trim().to_string())
+        .map(|&i| {
+            table
+                .cell(&spec.group_column, vehicles[i].rows[0])
+                .trim()
+                .to_string()
+        })
         .collect();
     let mut sizes: BTreeMap<String, usize> = BTreeMap::new();
     for m in &makers {
@@ -684,7 +723,11 @@ pub fn run(
         let mut tests: Vec<usize> = s
             .rows
             .iter()
-            .filter(|r| r.phase == procedure::TOTAL && r.fuel_measured_l_per_100km.is_finite() && weights[r.test] > 0.0)
+            .filter(|r| {
+                r.phase == procedure::TOTAL
+                    && r.fuel_measured_l_per_100km.is_finite()
+                    && weights[r.test] > 0.0
+            })
             .map(|r| r.test)
             .collect();
         tests.dedup();
@@ -719,8 +762,16 @@ pub fn run(
     let mut makers_per_fold = Vec::new();
     let id = |c: usize, ctx: &Ctx| ctx.vehicles[ctx.cars[c].prep].id.clone();
     for f in 0..spec.folds {
-        let train: Vec<usize> = all.iter().copied().filter(|&c| ctx.cars[c].fold != f).collect();
-        let held: Vec<usize> = all.iter().copied().filter(|&c| ctx.cars[c].fold == f).collect();
+        let train: Vec<usize> = all
+            .iter()
+            .copied()
+            .filter(|&c| ctx.cars[c].fold != f)
+            .collect();
+        let held: Vec<usize> = all
+            .iter()
+            .copied()
+            .filter(|&c| ctx.cars[c].fold == f)
+            .collect();
         cars_per_fold.push(held.len());
         makers_per_fold.push(fold_of.values().filter(|&&x| x == f).count());
         let states: Vec<State> = train.iter().map(|&c| start_states[c].clone()).collect();
@@ -737,7 +788,8 @@ pub fn run(
         objective.push((c0 / train.len() as f64, c1 / train.len() as f64));
         per_fold.push(ctx.physical(&u));
     }
-    let (u_all, states_all, c0, c1) = ctx.fit("all-fleet", &all, &u0, start_states.clone(), jac0, note)?;
+    let (u_all, states_all, c0, c1) =
+        ctx.fit("all-fleet", &all, &u0, start_states.clone(), jac0, note)?;
     objective.push((c0 / all.len() as f64, c1 / all.len() as f64));
     let mut folds_of = BTreeMap::new();
     let mut start_rows = BTreeMap::new();
@@ -784,7 +836,11 @@ mod tests {
         let f = assign_folds(&sizes, 2, 1);
         assert_eq!(f, assign_folds(&sizes, 2, 1));
         let load = |k: usize| -> usize {
-            sizes.iter().filter(|(g, _)| f[g] == k).map(|(_, n)| n).sum()
+            sizes
+                .iter()
+                .filter(|(g, _)| f[g] == k)
+                .map(|(_, n)| n)
+                .sum()
         };
         // 10 → 0; 7 → 1; 7 → 1 (7 < 10); 3 → 0 (10 < 14); 1 → 0 (13 < 14).
         assert_eq!((load(0), load(1)), (14, 14));

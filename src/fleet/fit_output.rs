@@ -78,7 +78,10 @@ fn lookup(m: &BTreeMap<String, Vec<FleetRow>>) -> Lookup {
     let mut out = HashMap::new();
     for (id, rows) in m {
         for r in rows {
-            out.insert((id.clone(), r.test, r.phase.clone()), r.fuel_sim_l_per_100km);
+            out.insert(
+                (id.clone(), r.test, r.phase.clone()),
+                r.fuel_sim_l_per_100km,
+            );
         }
     }
     out
@@ -134,7 +137,10 @@ pub fn columns(run: &FleetRun) -> Vec<(String, &'static str, ArrayRef)> {
             "maker".into(),
             "-",
             Arc::new(StringArray::from_iter_values(rows.iter().map(|r| {
-                fit.folds_of.get(id(r)).map(|x| x.0.clone()).unwrap_or_default()
+                fit.folds_of
+                    .get(id(r))
+                    .map(|x| x.0.clone())
+                    .unwrap_or_default()
             }))) as ArrayRef,
         ),
         (
@@ -146,11 +152,23 @@ pub fn columns(run: &FleetRun) -> Vec<(String, &'static str, ArrayRef)> {
                     .collect::<Vec<_>>(),
             )) as ArrayRef,
         ),
-        ("simulated_start_l_per_100km".into(), "L/100km", f64s(p.start.clone())),
+        (
+            "simulated_start_l_per_100km".into(),
+            "L/100km",
+            f64s(p.start.clone()),
+        ),
         ("error_start_pct".into(), "%", f64s(err(&p.start))),
-        ("simulated_oof_l_per_100km".into(), "L/100km", f64s(p.oof.clone())),
+        (
+            "simulated_oof_l_per_100km".into(),
+            "L/100km",
+            f64s(p.oof.clone()),
+        ),
         ("error_oof_pct".into(), "%", f64s(err(&p.oof))),
-        ("simulated_fleet_l_per_100km".into(), "L/100km", f64s(p.fleet.clone())),
+        (
+            "simulated_fleet_l_per_100km".into(),
+            "L/100km",
+            f64s(p.fleet.clone()),
+        ),
         ("error_fleet_pct".into(), "%", f64s(err(&p.fleet))),
     ]
 }
@@ -164,13 +182,26 @@ pub fn summary(run: &FleetRun) -> Option<FitSummary> {
         run.rows
             .iter()
             .zip(sim)
-            .map(|(r, &s)| (r.vehicle, r.test, r.phase.as_str(), error_pct(s, r.fuel_measured_l_per_100km)))
+            .map(|(r, &s)| {
+                (
+                    r.vehicle,
+                    r.test,
+                    r.phase.as_str(),
+                    error_pct(s, r.fuel_measured_l_per_100km),
+                )
+            })
             .collect()
     };
     let mut distributions = BTreeMap::new();
     distributions.insert("start".to_string(), distributions_of(run, &items(&p.start)));
-    distributions.insert("out_of_fold".to_string(), distributions_of(run, &items(&p.oof)));
-    distributions.insert("all_fleet".to_string(), distributions_of(run, &items(&p.fleet)));
+    distributions.insert(
+        "out_of_fold".to_string(),
+        distributions_of(run, &items(&p.oof)),
+    );
+    distributions.insert(
+        "all_fleet".to_string(),
+        distributions_of(run, &items(&p.fleet)),
+    );
     // In fold: each fold's fit on its own cars, pooled.
     let index: HashMap<&str, usize> = run
         .vehicles
@@ -181,15 +212,27 @@ pub fn summary(run: &FleetRun) -> Option<FitSummary> {
     let measured: HashMap<(usize, usize, &str), f64> = run
         .rows
         .iter()
-        .map(|r| ((r.vehicle, r.test, r.phase.as_str()), r.fuel_measured_l_per_100km))
+        .map(|r| {
+            (
+                (r.vehicle, r.test, r.phase.as_str()),
+                r.fuel_measured_l_per_100km,
+            )
+        })
         .collect();
     let mut in_fold = Vec::new();
     for (id, sets) in &fit.in_fold_rows {
-        let Some(&v) = index.get(id.as_str()) else { continue };
+        let Some(&v) = index.get(id.as_str()) else {
+            continue;
+        };
         for rows in sets {
             for r in rows {
                 if let Some(&m) = measured.get(&(v, r.test, r.phase.as_str())) {
-                    in_fold.push((v, r.test, r.phase.as_str(), error_pct(r.fuel_sim_l_per_100km, m)));
+                    in_fold.push((
+                        v,
+                        r.test,
+                        r.phase.as_str(),
+                        error_pct(r.fuel_sim_l_per_100km, m),
+                    ));
                 }
             }
         }
@@ -203,7 +246,8 @@ pub fn summary(run: &FleetRun) -> Option<FitSummary> {
             let fold: Vec<f64> = fit.per_fold.iter().map(|x| x[j]).collect();
             let n = fold.len() as f64;
             let mean = fold.iter().sum::<f64>() / n;
-            let sd = (fold.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
+            let sd =
+                (fold.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
             let v = fit.all_fleet[j];
             let tol = 1e-3 * (c.max - c.min);
             ConstantResult {
@@ -304,7 +348,11 @@ pub fn technologies_toml(run: &FleetRun, s: &FitSummary, pipeline: &str, hash: &
     let oof = &s.distributions["out_of_fold"];
     let start = &s.distributions["start"];
     for test in run.spec.tests.iter().map(|x| x.name.as_str()) {
-        t.push_str(&format!("#   {test}: {} (start: {})\n", figure(oof, test), figure(start, test)));
+        t.push_str(&format!(
+            "#   {test}: {} (start: {})\n",
+            figure(oof, test),
+            figure(start, test)
+        ));
     }
     t.push_str("# value = the all-fleet fit; fold_* = the spread of the folds' fits; at_bound = min/max\n# where the value ends on a bound.\n\n");
     for c in &s.constants {
@@ -316,7 +364,12 @@ pub fn technologies_toml(run: &FleetRun, s: &FitSummary, pipeline: &str, hash: &
             table.insert("applies_key".into(), toml::Value::String(a.key.clone()));
             table.insert(
                 "applies_equals".into(),
-                toml::Value::Array(a.equals.iter().map(|e| toml::Value::String(e.clone())).collect()),
+                toml::Value::Array(
+                    a.equals
+                        .iter()
+                        .map(|e| toml::Value::String(e.clone()))
+                        .collect(),
+                ),
             );
         }
         table.insert("vehicles".into(), toml::Value::Integer(c.vehicles as i64));
@@ -389,14 +442,29 @@ pub fn worst(run: &FleetRun, n: usize) -> Vec<Worst> {
             let e = err_of(i);
             if e.is_finite() {
                 errors.insert(run.spec.tests[r.test].name.clone(), e);
-                measured.insert(run.spec.tests[r.test].name.clone(), r.fuel_measured_l_per_100km);
+                measured.insert(
+                    run.spec.tests[r.test].name.clone(),
+                    r.fuel_measured_l_per_100km,
+                );
             }
         }
-        let Some((worst_test, &worst_e)) = errors.iter().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())) else {
+        let Some((worst_test, &worst_e)) =
+            errors.iter().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        else {
             continue;
         };
-        let city = run.spec.tests.iter().find(|t| t.procedure == "epa-ftp75").map(|t| t.name.clone());
-        let hwy = run.spec.tests.iter().find(|t| t.procedure == "epa-hwfet").map(|t| t.name.clone());
+        let city = run
+            .spec
+            .tests
+            .iter()
+            .find(|t| t.procedure == "epa-ftp75")
+            .map(|t| t.name.clone());
+        let hwy = run
+            .spec
+            .tests
+            .iter()
+            .find(|t| t.procedure == "epa-hwfet")
+            .map(|t| t.name.clone());
         let city_at_or_below_hwy = match (
             city.and_then(|c| measured.get(&c).copied()),
             hwy.and_then(|h| measured.get(&h).copied()),
@@ -428,14 +496,22 @@ pub fn worst(run: &FleetRun, n: usize) -> Vec<Worst> {
                 .zip(&v.groups)
                 .map(|(g, x)| (g.name.clone(), x.clone()))
                 .collect(),
-            error: if pred.is_some() { "error_oof_pct".into() } else { "error_pct".into() },
+            error: if pred.is_some() {
+                "error_oof_pct".into()
+            } else {
+                "error_pct".into()
+            },
             errors_pct: errors,
             measured_l_per_100km: measured,
             worst_abs_error_pct: worst_e.abs(),
             cause,
         });
     }
-    cars.sort_by(|a, b| b.worst_abs_error_pct.total_cmp(&a.worst_abs_error_pct).then(a.vehicle_id.cmp(&b.vehicle_id)));
+    cars.sort_by(|a, b| {
+        b.worst_abs_error_pct
+            .total_cmp(&a.worst_abs_error_pct)
+            .then(a.vehicle_id.cmp(&b.vehicle_id))
+    });
     cars.truncate(n);
     cars
 }

@@ -120,7 +120,11 @@ pub fn signed_limits(m: &Machine, speed_rpm: f64) -> Option<(f64, f64)> {
         return None;
     }
     let (lo, hi) = m.torque_limits_nm(speed_rpm.abs());
-    Some(if speed_rpm >= 0.0 { (lo, hi) } else { (-hi, -lo) })
+    Some(if speed_rpm >= 0.0 {
+        (lo, hi)
+    } else {
+        (-hi, -lo)
+    })
 }
 
 fn partial(n2: f64, t2: f64, n1: f64, t1: f64) -> Decision {
@@ -296,7 +300,10 @@ impl<'a> SplitStep<'a> {
     /// MG1's (sun's) speed at an engine speed, rpm.
     #[inline]
     pub fn mg1_speed_rpm(&self, engine_rpm: f64) -> f64 {
-        radps_to_rpm(self.set.sun_speed(rpm_to_radps(engine_rpm), self.ring_radps))
+        radps_to_rpm(
+            self.set
+                .sun_speed(rpm_to_radps(engine_rpm), self.ring_radps),
+        )
     }
 
     /// True when the engine may stand: MG1 idles within its speed limit.
@@ -335,7 +342,8 @@ impl<'a> SplitStep<'a> {
         let set = &self.set;
         let running = engine_rpm > 0.0;
         let (t_acc, t_carrier) = if running {
-            let t_acc = crate::powertrain::ops::accessory_torque_nm(self.aux_mechanical_kw, engine_rpm);
+            let t_acc =
+                crate::powertrain::ops::accessory_torque_nm(self.aux_mechanical_kw, engine_rpm);
             (t_acc, engine_nm - t_acc)
         } else {
             (0.0, 0.0)
@@ -359,7 +367,9 @@ impl<'a> SplitStep<'a> {
         if t_mg2 < m_lo - 1e-9 || t_mg2 > m_hi + 1e-9 {
             return None;
         }
-        self.assemble(engine_rpm, engine_nm, fired, t_acc, t_carrier, n_mg1, t_mg1, t_mg2)
+        self.assemble(
+            engine_rpm, engine_nm, fired, t_acc, t_carrier, n_mg1, t_mg1, t_mg2,
+        )
     }
 
     /// The point of a traction step the set cannot meet: the engine at
@@ -367,7 +377,12 @@ impl<'a> SplitStep<'a> {
     /// motoring limit; the wheels get less than asked (`demand_met = false`),
     /// every component inside its limits. `None` when MG1 cannot hold the
     /// engine there.
-    pub fn saturated(&self, engine_rpm: f64, engine_nm: f64, mg2_fraction: f64) -> Option<SplitPoint> {
+    pub fn saturated(
+        &self,
+        engine_rpm: f64,
+        engine_nm: f64,
+        mg2_fraction: f64,
+    ) -> Option<SplitPoint> {
         let set = &self.set;
         let t_acc = crate::powertrain::ops::accessory_torque_nm(self.aux_mechanical_kw, engine_rpm);
         let t_carrier = engine_nm - t_acc;
@@ -378,7 +393,16 @@ impl<'a> SplitStep<'a> {
             return None;
         }
         let (_, m_hi) = self.mg2_limits?;
-        let mut p = self.assemble(engine_rpm, engine_nm, true, t_acc, t_carrier, n_mg1, t_mg1, m_hi * mg2_fraction.clamp(0.0, 1.0))?;
+        let mut p = self.assemble(
+            engine_rpm,
+            engine_nm,
+            true,
+            t_acc,
+            t_carrier,
+            n_mg1,
+            t_mg1,
+            m_hi * mg2_fraction.clamp(0.0, 1.0),
+        )?;
         p.decision.demand_met = false;
         Some(p)
     }
@@ -431,7 +455,12 @@ impl<'a> SplitStep<'a> {
         } else {
             0.0
         };
-        let p_elec = machines_power_kw(self.mg2, Some(self.mg1), &partial(self.mg2_speed_rpm, t_mg2, n_mg1, t_mg1)).0;
+        let p_elec = machines_power_kw(
+            self.mg2,
+            Some(self.mg1),
+            &partial(self.mg2_speed_rpm, t_mg2, n_mg1, t_mg1),
+        )
+        .0;
         let fuel_gps = if running && fired {
             self.engine.fuel_rate(engine_rpm, engine_nm).rate_gps
         } else {

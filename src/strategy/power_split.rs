@@ -86,12 +86,13 @@ fn fits(p: &SplitPoint, w: (f64, f64)) -> bool {
     p.p_elec_kw >= w.0 - 1e-9 && p.p_elec_kw <= w.1 + 1e-9
 }
 
-
 /// Standstill or braking: the engine stands (or spins unfuelled where MG1
 /// would over-speed), MG2 regenerates within its and the battery's limits.
 fn braking_point(st: &SplitStep, w: (f64, f64)) -> Option<SplitPoint> {
     let floor = st.mg2_regen_limit(w.0);
-    let p = st.ev(Some(floor)).or_else(|| st.spinning_unfuelled(Some(floor)))?;
+    let p = st
+        .ev(Some(floor))
+        .or_else(|| st.spinning_unfuelled(Some(floor)))?;
     if fits(&p, w) {
         return Some(p);
     }
@@ -321,7 +322,14 @@ impl Ecms {
 
     /// The choice at step `k` and `charge` with factor `s`; `on` is whether
     /// the engine ran the step before. `(decision, fuel g/s, fell back)`.
-    fn choose(&self, v: &Vehicle, k: usize, charge: Charge, s: f64, on: bool) -> (Decision, f64, bool) {
+    fn choose(
+        &self,
+        v: &Vehicle,
+        k: usize,
+        charge: Charge,
+        s: f64,
+        on: bool,
+    ) -> (Decision, f64, bool) {
         let d = &self.demands[k];
         let w = window(v, charge, d.h_s);
         if d.standstill || d.wheel_torque_nm <= 0.0 {
@@ -368,7 +376,11 @@ impl Ecms {
             fallbacks += fell as usize;
             let d = &self.demands[k];
             if dec.ice_on {
-                fuel_g += v.engine.fuel_rate(dec.ice_speed_rpm, dec.ice_torque_nm).rate_gps * d.h_s;
+                fuel_g += v
+                    .engine
+                    .fuel_rate(dec.ice_speed_rpm, dec.ice_torque_nm)
+                    .rate_gps
+                    * d.h_s;
             }
             let (p_elec, _, _) =
                 crate::powertrain::power_split::machines_power_kw(m2, v.machine2.as_ref(), &dec);
@@ -396,7 +408,11 @@ impl Ecms {
         let mut best: Option<(Run, usize)> = None;
         let mut lo: Option<Run> = None; // ΔSoC < 0
         let mut hi: Option<Run> = None; // ΔSoC >= 0
-        let mut eval = |this: &Ecms, s: f64, best: &mut Option<(Run, usize)>, lo: &mut Option<Run>, hi: &mut Option<Run>| {
+        let mut eval = |this: &Ecms,
+                        s: f64,
+                        best: &mut Option<(Run, usize)>,
+                        lo: &mut Option<Run>,
+                        hi: &mut Option<Run>| {
             runs += 1;
             let r = this.run(v, s);
             if best.map_or(true, |(b, _)| r.0.delta_soc.abs() < b.delta_soc.abs()) {

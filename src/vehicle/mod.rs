@@ -1023,8 +1023,14 @@ fn machine_from_maps(
     inputs: &mut Vec<(String, String)>,
 ) -> Result<Machine> {
     for (key, given) in [
-        (format!("{table}.rated_power_kw"), m.rated_power_kw.is_some()),
-        (format!("{table}.peak_torque_nm"), m.peak_torque_nm.is_some()),
+        (
+            format!("{table}.rated_power_kw"),
+            m.rated_power_kw.is_some(),
+        ),
+        (
+            format!("{table}.peak_torque_nm"),
+            m.peak_torque_nm.is_some(),
+        ),
         (format!("{table}.max_speed_rpm"), m.max_speed_rpm.is_some()),
     ] {
         refuse_key(ck, &key, given, "map")?;
@@ -1034,7 +1040,10 @@ fn machine_from_maps(
     };
     let eff = read_map_file(
         base,
-        &need(&format!("{table}.efficiency_map_csv"), &m.efficiency_map_csv)?,
+        &need(
+            &format!("{table}.efficiency_map_csv"),
+            &m.efficiency_map_csv,
+        )?,
         &["speed_rpm", "torque_nm", "efficiency"],
         inputs,
     )?;

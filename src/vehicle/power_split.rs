@@ -71,7 +71,10 @@ pub(super) fn check_tables(c: &VehicleConfig, ck: &Checker) -> Result<Option<Pla
         ("machine2.speed_ratio", m2.speed_ratio.is_some()),
     ] {
         if given {
-            return Err(ck.err(key, "does not apply to MG1, which sits on the sun gear".into()));
+            return Err(ck.err(
+                key,
+                "does not apply to MG1, which sits on the sun gear".into(),
+            ));
         }
     }
     let Some(p) = &c.power_split else {
@@ -113,12 +116,11 @@ pub(super) fn check_tables(c: &VehicleConfig, ck: &Checker) -> Result<Option<Pla
         (None, Some(_), None) => {
             return Err(ck.err("power_split.sun_teeth", "missing beside ring_teeth".into()))
         }
-        _ => {
-            return Err(ck.err(
-                "power_split.planetary_ratio",
-                "give either the tooth numbers (sun_teeth, ring_teeth) or planetary_ratio, not both".into(),
-            ))
-        }
+        _ => return Err(ck.err(
+            "power_split.planetary_ratio",
+            "give either the tooth numbers (sun_teeth, ring_teeth) or planetary_ratio, not both"
+                .into(),
+        )),
     };
     Ok(Some(PlanetarySet {
         ring_over_sun,

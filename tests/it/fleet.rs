@@ -560,19 +560,7 @@ fn malformed_fleet_tables_and_files_name_the_file_line_or_key_and_write_nothing(
 fn the_shipped_epa_pipeline_runs_on_a_few_cars() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let data = abs(Path::new("data"));
-    let text = fs::read_to_string("pipelines/epa_fleet.toml")
-        .unwrap()
-        .replace("\"../data/", &format!("\"{data}/"))
-        .replace("out = \"../out/epa_fleet\"\n", "");
-    // Without the grouped fit: it needs more makers than folds (tests/it/fleet_fit.rs).
-    let text = match text.find("\n[fleet.fit]\n") {
-        Some(i) => text[..i].to_string(),
-        None => text,
-    };
-    let text = format!(
-        "{text}\n[[fleet.where]]\ncolumn = \"Represented Test Veh Make\"\nequals = [\"MAZDA\"]\n\n[[fleet.where]]\ncolumn = \"Test Veh Displacement (L)\"\nmax = 2.0\n"
-    );
+    let text = crate::support::shipped_fleet_pipeline_few_cars();
     let p = d.join("mazda.toml");
     fs::write(&p, text).unwrap();
     let out = d.join("out");

@@ -230,12 +230,19 @@ fn the_grouped_fit_recovers_planted_constants_and_a_biased_maker_does_not_leak()
     // Every fold finds them too (each maker's cars are planted the same way).
     for c in fit["constants"].as_array().unwrap() {
         for v in c["per_fold"].as_array().unwrap() {
-            let planted = if c["name"] == "efficiency_si_na" { PLANTED.0 } else { PLANTED.1 };
+            let planted = if c["name"] == "efficiency_si_na" {
+                PLANTED.0
+            } else {
+                PLANTED.1
+            };
             assert!((v.as_f64().unwrap() - planted).abs() < 0.005, "{c}");
         }
     }
     let tech = fs::read_to_string(out.join("technologies.toml")).unwrap();
-    assert!(tech.contains("efficiency_si_turbo") && tech.contains("fold_sd"), "{tech}");
+    assert!(
+        tech.contains("efficiency_si_turbo") && tech.contains("fold_sd"),
+        "{tech}"
+    );
     let before = totals(&out);
     for r in &before {
         assert!(r.4.abs() < 1.0, "out-of-fold error of a planted car: {r:?}");
@@ -251,7 +258,10 @@ fn the_grouped_fit_recovers_planted_constants_and_a_biased_maker_does_not_leak()
     for (b, a) in before.iter().zip(&after) {
         assert_eq!((&b.0, &b.1), (&a.0, &a.1));
         if a.5 == "MakerA" {
-            assert_eq!(a.2, b.2, "MakerA's own out-of-fold prediction moved: {a:?} {b:?}");
+            assert_eq!(
+                a.2, b.2,
+                "MakerA's own out-of-fold prediction moved: {a:?} {b:?}"
+            );
             // Its out-of-fold error is the bias, as planted.
             let want = 100.0 * ((1.0 + b.4 / 100.0) / 1.3 - 1.0);
             assert!((a.4 - want).abs() < 1e-9, "{a:?}");
@@ -261,7 +271,10 @@ fn the_grouped_fit_recovers_planted_constants_and_a_biased_maker_does_not_leak()
             assert!(a.2 != b.2, "{a:?} {b:?}");
         }
     }
-    assert!(moved_in_sample, "the all-fleet fit did not see MakerA's bias at all");
+    assert!(
+        moved_in_sample,
+        "the all-fleet fit did not see MakerA's bias at all"
+    );
 }
 
 #[test]
@@ -270,12 +283,24 @@ fn malformed_fit_tables_name_the_file_and_key_and_write_nothing() {
     let d = dir.path();
     let f = fleet(d, 1.0);
     let cases: [(&str, &dyn Fn(String) -> String, &[&str]); 7] = [
-        ("unknown_key", &|t| t.replace("huber_pct = 3.0", "huber = 3.0"), &["unknown_key.toml", "huber"]),
-        ("one_fold", &|t| t.replace("folds = 3", "folds = 1"), &["one_fold.toml", "[fleet.fit] folds", "at least 2"]),
+        (
+            "unknown_key",
+            &|t| t.replace("huber_pct = 3.0", "huber = 3.0"),
+            &["unknown_key.toml", "huber"],
+        ),
+        (
+            "one_fold",
+            &|t| t.replace("folds = 3", "folds = 1"),
+            &["one_fold.toml", "[fleet.fit] folds", "at least 2"],
+        ),
         (
             "bounds",
             &|t| t.replacen("min = 0.8", "min = 1.3", 1),
-            &["bounds.toml", "[fleet.fit] constants[1] (`efficiency_si_na`)", "min = 1.3"],
+            &[
+                "bounds.toml",
+                "[fleet.fit] constants[1] (`efficiency_si_na`)",
+                "min = 1.3",
+            ],
         ),
         (
             "start",
@@ -284,13 +309,22 @@ fn malformed_fit_tables_name_the_file_and_key_and_write_nothing() {
         ),
         (
             "weight",
-            &|t| t.replace("huber_pct = 3.0", "huber_pct = 3.0\nweights = { ftp = 1.0 }"),
+            &|t| {
+                t.replace(
+                    "huber_pct = 3.0",
+                    "huber_pct = 3.0\nweights = { ftp = 1.0 }",
+                )
+            },
             &["weight.toml", "[fleet.fit] weights.ftp", "hwy, us06"],
         ),
         (
             "too_many_folds",
             &|t| t.replace("folds = 3", "folds = 4"),
-            &["too_many_folds.toml", "[fleet.fit] folds", "only 3 values of `maker`"],
+            &[
+                "too_many_folds.toml",
+                "[fleet.fit] folds",
+                "only 3 values of `maker`",
+            ],
         ),
         (
             "no_column",
@@ -314,8 +348,8 @@ fn malformed_fit_tables_name_the_file_and_key_and_write_nothing() {
 /// left at its assumed 1250 rpm: vehicle::gearbox).
 #[test]
 fn the_shipped_defaults_are_the_fleet_fits_values() {
-    use ptverify::powertrain::generic::engine::Technology;
     use ptverify::powertrain::gearbox::GearboxKind;
+    use ptverify::powertrain::generic::engine::Technology;
     use ptverify::vehicle::{default_gear_efficiency, FLEET_CVT_BELT_EFFICIENCY};
     let text = fs::read_to_string("data/fleet/technologies.toml").unwrap();
     let doc: toml::Value = toml::from_str(&text).unwrap();
@@ -330,28 +364,89 @@ fn the_shipped_defaults_are_the_fleet_fits_values() {
             .unwrap()
     };
     let close = |got: f64, want: f64, what: &str| {
-        assert!((got - want).abs() <= 5e-4 * want.abs().max(1.0), "{what}: shipped {got}, fitted {want}");
+        assert!(
+            (got - want).abs() <= 5e-4 * want.abs().max(1.0),
+            "{what}: shipped {got}, fitted {want}"
+        );
     };
-    close(Technology::SiNa.fleet_scales().0, value("efficiency_si_na"), "si_na efficiency");
-    close(Technology::SiTurbo.fleet_scales().0, value("efficiency_si_turbo"), "si_turbo efficiency");
-    close(Technology::SiAtkinson.fleet_scales().0, value("efficiency_si_atkinson"), "si_atkinson efficiency");
-    close(Technology::SiNa.fleet_scales().1, value("friction_na"), "si_na friction");
-    close(Technology::SiAtkinson.fleet_scales().1, value("friction_na"), "si_atkinson friction");
-    close(Technology::SiTurbo.fleet_scales().1, value("friction_boosted"), "si_turbo friction");
-    close(Technology::Diesel.fleet_scales().1, value("friction_boosted"), "diesel friction");
-    close(default_gear_efficiency(GearboxKind::Automatic), value("gear_efficiency_automatic"), "automatic");
-    close(default_gear_efficiency(GearboxKind::Dct), value("gear_efficiency_dct_manual"), "dct");
-    close(default_gear_efficiency(GearboxKind::Manual), value("gear_efficiency_dct_manual"), "manual");
-    close(FLEET_CVT_BELT_EFFICIENCY, value("cvt_belt_efficiency"), "belt");
+    close(
+        Technology::SiNa.fleet_scales().0,
+        value("efficiency_si_na"),
+        "si_na efficiency",
+    );
+    close(
+        Technology::SiTurbo.fleet_scales().0,
+        value("efficiency_si_turbo"),
+        "si_turbo efficiency",
+    );
+    close(
+        Technology::SiAtkinson.fleet_scales().0,
+        value("efficiency_si_atkinson"),
+        "si_atkinson efficiency",
+    );
+    close(
+        Technology::SiNa.fleet_scales().1,
+        value("friction_na"),
+        "si_na friction",
+    );
+    close(
+        Technology::SiAtkinson.fleet_scales().1,
+        value("friction_na"),
+        "si_atkinson friction",
+    );
+    close(
+        Technology::SiTurbo.fleet_scales().1,
+        value("friction_boosted"),
+        "si_turbo friction",
+    );
+    close(
+        Technology::Diesel.fleet_scales().1,
+        value("friction_boosted"),
+        "diesel friction",
+    );
+    close(
+        default_gear_efficiency(GearboxKind::Automatic),
+        value("gear_efficiency_automatic"),
+        "automatic",
+    );
+    close(
+        default_gear_efficiency(GearboxKind::Dct),
+        value("gear_efficiency_dct_manual"),
+        "dct",
+    );
+    close(
+        default_gear_efficiency(GearboxKind::Manual),
+        value("gear_efficiency_dct_manual"),
+        "manual",
+    );
+    close(
+        FLEET_CVT_BELT_EFFICIENCY,
+        value("cvt_belt_efficiency"),
+        "belt",
+    );
     // The CVT floor is not shipped (its fit ended below the converter's lock-up speed).
-    close(ptverify::powertrain::thermal::GENERIC_FMEP_HOT_KPA, value("warm_up_friction"), "fmep");
+    close(
+        ptverify::powertrain::thermal::GENERIC_FMEP_HOT_KPA,
+        value("warm_up_friction"),
+        "fmep",
+    );
     for kind in ["automatic", "dct", "manual", "cvt"] {
-        let t: toml::Value =
-            toml::from_str(&fs::read_to_string(format!("data/vehicles/templates/{kind}.toml")).unwrap()).unwrap();
+        let t: toml::Value = toml::from_str(
+            &fs::read_to_string(format!("data/vehicles/templates/{kind}.toml")).unwrap(),
+        )
+        .unwrap();
         let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64)).unwrap();
-        close(num(&t["auxiliaries"]["mechanical_power_kw"]), value("accessory_power"), kind);
+        close(
+            num(&t["auxiliaries"]["mechanical_power_kw"]),
+            value("accessory_power"),
+            kind,
+        );
         if kind != "cvt" {
-            close(num(&t["strategy"]["upshift_engine_speeds_rpm"][0]), value("upshift_speed"), kind);
+            close(
+                num(&t["strategy"]["upshift_engine_speeds_rpm"][0]),
+                value("upshift_speed"),
+                kind,
+            );
         }
     }
 }

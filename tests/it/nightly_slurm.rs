@@ -62,7 +62,10 @@ fn parse_scrontab(text: &str) -> Entry {
             });
         }
     }
-    assert!(options.is_empty(), "{SCRONTAB}: #SCRON lines after the last entry");
+    assert!(
+        options.is_empty(),
+        "{SCRONTAB}: #SCRON lines after the last entry"
+    );
     assert_eq!(entries.len(), 1, "{SCRONTAB}: one entry expected");
     entries.pop().unwrap()
 }
@@ -70,8 +73,7 @@ fn parse_scrontab(text: &str) -> Entry {
 /// A cron field: `*`, or a number or list of numbers in `lo..=hi`.
 fn valid_field(f: &str, lo: u32, hi: u32) -> bool {
     f == "*"
-        || f
-            .split(',')
+        || f.split(',')
             .all(|n| n.parse::<u32>().is_ok_and(|n| (lo..=hi).contains(&n)))
 }
 
@@ -84,7 +86,14 @@ fn yaml_value(text: &str, key: &str) -> Option<String> {
     text.lines()
         .map(str::trim)
         .find_map(|l| l.strip_prefix(&format!("{key}:")))
-        .map(|v| v.split(" #").next().unwrap().trim().trim_matches('"').to_string())
+        .map(|v| {
+            v.split(" #")
+                .next()
+                .unwrap()
+                .trim()
+                .trim_matches('"')
+                .to_string()
+        })
 }
 
 #[test]
@@ -92,14 +101,23 @@ fn the_scrontab_entry_and_the_cronjob_schedule_the_nightly_script() {
     let e = parse_scrontab(&read(SCRONTAB));
     let ranges = [(0, 59), (0, 23), (1, 31), (1, 12), (0, 7)];
     for (f, (lo, hi)) in e.schedule.iter().zip(ranges) {
-        assert!(valid_field(f, lo, hi), "{SCRONTAB}: field `{f}` not in {lo}-{hi}");
+        assert!(
+            valid_field(f, lo, hi),
+            "{SCRONTAB}: field `{f}` not in {lo}-{hi}"
+        );
     }
     assert_eq!(e.command, "pipelines/nightly.sh");
     let script = Path::new(&e.command);
     use std::os::unix::fs::PermissionsExt;
     let mode = std::fs::metadata(script).unwrap().permissions().mode();
     assert!(mode & 0o111 != 0, "{} is not executable", e.command);
-    for want in ["--job-name=", "--chdir=", "--cpus-per-task=", "--time=", "--output="] {
+    for want in [
+        "--job-name=",
+        "--chdir=",
+        "--cpus-per-task=",
+        "--time=",
+        "--output=",
+    ] {
         assert!(
             e.options.iter().any(|o| o.starts_with(want)),
             "{SCRONTAB}: no {want} in {:?}",
@@ -111,7 +129,10 @@ fn the_scrontab_entry_and_the_cronjob_schedule_the_nightly_script() {
     let cron = read(CRONJOB);
     assert_eq!(yaml_value(&cron, "kind").as_deref(), Some("CronJob"));
     assert_eq!(yaml_value(&cron, "schedule"), Some(e.schedule.join(" ")));
-    assert!(cron.contains(&format!("\"{}\"", e.command)), "{CRONJOB} runs another command");
+    assert!(
+        cron.contains(&format!("\"{}\"", e.command)),
+        "{CRONJOB} runs another command"
+    );
 
     // Both manifests run the image of the Containerfile: its binary, its
     // working folder, its non-root uid.
@@ -124,14 +145,32 @@ fn the_scrontab_entry_and_the_cronjob_schedule_the_nightly_script() {
     assert!(recipe.contains("COPY --from=build /out/ptverify /usr/local/bin/ptverify"));
     assert!(recipe.contains("USER 10001:10001"));
     for dir in ["data", "pipelines"] {
-        assert!(recipe.contains(&format!("{dir} {workdir}/{dir}")), "{CONTAINERFILE} lacks {dir}/");
+        assert!(
+            recipe.contains(&format!("{dir} {workdir}/{dir}")),
+            "{CONTAINERFILE} lacks {dir}/"
+        );
     }
     for (path, text) in [(CRONJOB, &cron), (INDEXED_JOB, &read(INDEXED_JOB))] {
-        assert_eq!(yaml_value(text, "workingDir"), Some(workdir.clone()), "{path}");
+        assert_eq!(
+            yaml_value(text, "workingDir"),
+            Some(workdir.clone()),
+            "{path}"
+        );
         assert!(text.contains("/usr/local/bin/ptverify"), "{path}");
-        assert!(text.contains(CONTAINERFILE), "{path} does not name its image recipe");
-        assert_eq!(yaml_value(text, "runAsUser").as_deref(), Some("10001"), "{path}");
-        assert_eq!(yaml_value(text, "runAsNonRoot").as_deref(), Some("true"), "{path}");
+        assert!(
+            text.contains(CONTAINERFILE),
+            "{path} does not name its image recipe"
+        );
+        assert_eq!(
+            yaml_value(text, "runAsUser").as_deref(),
+            Some("10001"),
+            "{path}"
+        );
+        assert_eq!(
+            yaml_value(text, "runAsNonRoot").as_deref(),
+            Some("true"),
+            "{path}"
+        );
     }
 }
 
@@ -220,7 +259,10 @@ fn the_scrontab_entry_runs_as_a_slurm_job_and_leaves_a_database_and_a_validation
         }
         std::thread::sleep(Duration::from_millis(500));
     }
-    eprintln!("slurm: job {job} done in {:.1} s", start.elapsed().as_secs_f64());
+    eprintln!(
+        "slurm: job {job} done in {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
 
     let show = slurm("scontrol", &["-o", "show", "job", &job]);
     let text = String::from_utf8_lossy(&show.stdout);
@@ -254,6 +296,9 @@ fn a_scrontab_file_with_a_bad_schedule_or_a_stray_option_is_refused() {
         "0 2 * * * a\n0 3 * * * b\n",
         "0 2 * * * a\n#SCRON --time=1\n",
     ] {
-        assert!(std::panic::catch_unwind(|| parse_scrontab(bad)).is_err(), "{bad}");
+        assert!(
+            std::panic::catch_unwind(|| parse_scrontab(bad)).is_err(),
+            "{bad}"
+        );
     }
 }

@@ -58,11 +58,25 @@ fn check_every_step(v: &Vehicle, strategy: &StrategyConfig, cycle: &str) -> (usi
         let at = format!("{} {cycle} t = {} s", strategy.name(), d.t_s);
         // Willis: sun + k ring = (1 + k) carrier, on every step.
         let ring = set.final_drive_ratio * d.wheel_speed_radps;
-        let carrier = if dec.ice_on { rpm_to_radps(dec.ice_speed_rpm) } else { 0.0 };
+        let carrier = if dec.ice_on {
+            rpm_to_radps(dec.ice_speed_rpm)
+        } else {
+            0.0
+        };
         let sun = rpm_to_radps(dec.em2_speed_rpm);
         let residual = sun + k * ring - (1.0 + k) * carrier;
-        assert!(residual.abs() <= 1e-9 * (ring.abs() + carrier.abs()).max(1.0), "{at}: Willis residual {residual} rad/s");
-        assert!(close(dec.em_speed_rpm, radps_to_rpm(set.mg2_ratio * ring), dec.em_speed_rpm), "{at}: MG2 speed");
+        assert!(
+            residual.abs() <= 1e-9 * (ring.abs() + carrier.abs()).max(1.0),
+            "{at}: Willis residual {residual} rad/s"
+        );
+        assert!(
+            close(
+                dec.em_speed_rpm,
+                radps_to_rpm(set.mg2_ratio * ring),
+                dec.em_speed_rpm
+            ),
+            "{at}: MG2 speed"
+        );
         // Torque balance: MG1 holds the sun against the net carrier torque.
         let t_carrier = if dec.ice_on {
             let w = rpm_to_radps(dec.ice_speed_rpm);
@@ -78,23 +92,44 @@ fn check_every_step(v: &Vehicle, strategy: &StrategyConfig, cycle: &str) -> (usi
         // Limits: both machines, the engine, the battery window.
         let (lo, hi) = signed_limits(mg1, dec.em2_speed_rpm)
             .unwrap_or_else(|| panic!("{at}: MG1 over speed at {} rpm", dec.em2_speed_rpm));
-        assert!(dec.em2_torque_nm >= lo - 1e-9 && dec.em2_torque_nm <= hi + 1e-9, "{at}: MG1 torque");
-        let (lo, hi) = signed_limits(mg2, dec.em_speed_rpm)
-            .unwrap_or_else(|| panic!("{at}: MG2 over speed"));
-        assert!(dec.em_torque_nm >= lo - 1e-9 && dec.em_torque_nm <= hi + 1e-9, "{at}: MG2 torque");
+        assert!(
+            dec.em2_torque_nm >= lo - 1e-9 && dec.em2_torque_nm <= hi + 1e-9,
+            "{at}: MG1 torque"
+        );
+        let (lo, hi) =
+            signed_limits(mg2, dec.em_speed_rpm).unwrap_or_else(|| panic!("{at}: MG2 over speed"));
+        assert!(
+            dec.em_torque_nm >= lo - 1e-9 && dec.em_torque_nm <= hi + 1e-9,
+            "{at}: MG2 torque"
+        );
         if dec.ice_on {
             on_steps += 1;
-            assert!(dec.ice_speed_rpm <= v.engine.speed_max_rpm + 1e-9, "{at}: engine over speed");
+            assert!(
+                dec.ice_speed_rpm <= v.engine.speed_max_rpm + 1e-9,
+                "{at}: engine over speed"
+            );
             if dec.ice_torque_nm > 0.0 {
-                assert!(dec.ice_speed_rpm >= v.engine.speed_min_rpm - 1e-9, "{at}: firing below the engine's range");
-                assert!(dec.ice_torque_nm <= v.engine.torque_max_nm(dec.ice_speed_rpm) + 1e-9, "{at}: above full load");
+                assert!(
+                    dec.ice_speed_rpm >= v.engine.speed_min_rpm - 1e-9,
+                    "{at}: firing below the engine's range"
+                );
+                assert!(
+                    dec.ice_torque_nm <= v.engine.torque_max_nm(dec.ice_speed_rpm) + 1e-9,
+                    "{at}: above full load"
+                );
             }
         } else {
             // EV: the engine at rest, MG1 idling within its speed limit.
             ev_steps += 1;
             assert_eq!(dec.ice_speed_rpm, 0.0, "{at}: EV with the engine turning");
-            assert_eq!(dec.em2_torque_nm, 0.0, "{at}: MG1 loaded with the engine at rest");
-            assert!(dec.em2_speed_rpm.abs() <= mg1.speed_max_rpm, "{at}: MG1 over speed in EV");
+            assert_eq!(
+                dec.em2_torque_nm, 0.0,
+                "{at}: MG1 loaded with the engine at rest"
+            );
+            assert!(
+                dec.em2_speed_rpm.abs() <= mg1.speed_max_rpm,
+                "{at}: MG1 over speed in EV"
+            );
             assert!(close(sun, -k * ring, ring), "{at}: EV sun speed");
         }
         let r = evaluate(v, &d, charge, &dec, &mut fuel);
@@ -119,7 +154,11 @@ fn willis_torque_balance_and_limits_hold_on_every_step() {
         for c in CYCLES {
             let (ev, on) = check_every_step(&v, &s, c);
             // Both modes occur: the checks above ran on each.
-            assert!(ev > 50 && on > 50, "{} {c}: {ev} EV steps, {on} engine steps", s.name());
+            assert!(
+                ev > 50 && on > 50,
+                "{} {c}: {ev} EV steps, {on} engine steps",
+                s.name()
+            );
         }
     }
 }
@@ -170,7 +209,11 @@ fn a_power_split_without_a_strategy_table_runs_the_rule_based_default() {
 /// The Prius file with `edit` applied to its text, loaded from a temporary folder.
 fn prius_with(
     edit: impl Fn(String) -> String,
-) -> (tempfile::TempDir, std::path::PathBuf, ptverify::error::Result<Vehicle>) {
+) -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    ptverify::error::Result<Vehicle>,
+) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad_split.toml");
     let text = edit(std::fs::read_to_string(PRIUS).unwrap());
@@ -223,7 +266,10 @@ fn malformed_power_splits_are_refused_naming_file_and_key() {
     ];
     for (what, edit, key) in cases {
         let (_dir, path, v) = prius_with(edit);
-        let e = v.err().unwrap_or_else(|| panic!("{what}: accepted")).to_string();
+        let e = v
+            .err()
+            .unwrap_or_else(|| panic!("{what}: accepted"))
+            .to_string();
         assert!(
             e.contains(&format!("{}: {key}", path.display())),
             "{what}: `{e}` does not name the file and `{key}`"

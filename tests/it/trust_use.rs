@@ -311,14 +311,7 @@ fn rank_gives_every_candidate_its_statement() {
 fn fleet_gives_every_row_its_statement() {
     let dir = tempfile::tempdir().unwrap();
     let trust = model(dir.path(), "m", &["hwfet", "us06"], &[]);
-    let data = fs::canonicalize("data").unwrap().display().to_string();
-    let text = fs::read_to_string("pipelines/epa_fleet.toml")
-        .unwrap()
-        .replace("\"../data/", &format!("\"{data}/"))
-        .replace("out = \"../out/epa_fleet\"\n", "");
-    let text = format!(
-        "{text}\n[[fleet.where]]\ncolumn = \"Represented Test Veh Make\"\nequals = [\"MAZDA\"]\n\n[[fleet.where]]\ncolumn = \"Test Veh Displacement (L)\"\nmax = 2.0\n"
-    );
+    let text = crate::support::shipped_fleet_pipeline_few_cars();
     let p = dir.path().join("few.toml");
     fs::write(&p, text).unwrap();
     let out = dir.path().join("fleet");
