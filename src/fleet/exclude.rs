@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::io::csv_table::rule_table;
 
 /// `[fleet.exclude]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -72,61 +73,8 @@ pub struct ExcludeTable {
 impl ExcludeTable {
     /// Parses the table; errors name the file and line.
     pub fn parse(text: &str, path: &Path) -> Result<ExcludeTable> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l))
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let split = |line: usize, l: &str| -> Result<Vec<String>> {
-            let mut reader = csv::ReaderBuilder::new()
-                .has_headers(false)
-                .trim(csv::Trim::All)
-                .from_reader(l.as_bytes());
-            match reader.records().next() {
-                Some(Ok(r)) => Ok(r.iter().map(str::to_string).collect()),
-                Some(Err(e)) => Err(Error::line(
-                    path,
-                    line,
-                    format!("not a valid CSV line: {e}"),
-                )),
-                None => Ok(Vec::new()),
-            }
-        };
-        let (n, header) = match lines.next() {
-            Some((n, l)) => (n, split(n, l)?),
-            None => {
-                return Err(Error::file(
-                    path,
-                    "empty: expected a header line and models",
-                ))
-            }
-        };
-        if header != COLUMNS {
-            return Err(Error::line(
-                path,
-                n,
-                format!(
-                    "expected the header `{}`, found `{}`",
-                    COLUMNS.join(","),
-                    header.join(",")
-                ),
-            ));
-        }
         let mut rules = Vec::new();
-        for (line, l) in lines {
-            let c = split(line, l)?;
-            if c.len() != COLUMNS.len() {
-                return Err(Error::line(
-                    path,
-                    line,
-                    format!(
-                        "expected {} cells ({}), found {}",
-                        COLUMNS.len(),
-                        COLUMNS.join(","),
-                        c.len()
-                    ),
-                ));
-            }
+        for (line, c) in rule_table(text, path, &COLUMNS, "models")? {
             if c[0].is_empty() || c[1].is_empty() || c[3].is_empty() || c[4].is_empty() {
                 return Err(Error::line(
                     path,

@@ -191,6 +191,75 @@ impl NumericTable {
     }
 }
 
+/// The rules of a small CSV rule table (a data/fleet override or exclusion
+/// list): a header line that must be `columns`, then one rule a line; blank
+/// lines and lines starting with `#` are skipped, and a quoted cell may hold
+/// commas. Each rule is `(its line number, its trimmed cells)`, with exactly
+/// the header's cells. Errors name the file and line; `what` names the rules
+/// in the message of an empty file.
+pub fn rule_table(
+    text: &str,
+    path: &Path,
+    columns: &[&str],
+    what: &str,
+) -> Result<Vec<(usize, Vec<String>)>> {
+    // Line by line, so that every error names the line of the file.
+    let split = |line: usize, l: &str| -> Result<Vec<String>> {
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .trim(csv::Trim::All)
+            .from_reader(l.as_bytes());
+        match reader.records().next() {
+            Some(Ok(r)) => Ok(r.iter().map(str::to_string).collect()),
+            Some(Err(e)) => Err(Error::line(path, line, format!("not a valid CSV line: {e}"))),
+            None => Ok(Vec::new()),
+        }
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l))
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (header_line, header) = match lines.next() {
+        Some((n, l)) => (n, split(n, l)?),
+        None => {
+            return Err(Error::file(
+                path,
+                format!("empty: expected a header line and {what}"),
+            ))
+        }
+    };
+    if header != columns {
+        return Err(Error::line(
+            path,
+            header_line,
+            format!(
+                "expected the header `{}`, found `{}`",
+                columns.join(","),
+                header.join(",")
+            ),
+        ));
+    }
+    let mut rules = Vec::new();
+    for (line, l) in lines {
+        let cells = split(line, l)?;
+        if cells.len() != columns.len() {
+            return Err(Error::line(
+                path,
+                line,
+                format!(
+                    "expected {} cells ({}), found {}",
+                    columns.len(),
+                    columns.join(","),
+                    cells.len()
+                ),
+            ));
+        }
+        rules.push((line, cells));
+    }
+    Ok(rules)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

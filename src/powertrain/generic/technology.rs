@@ -50,6 +50,7 @@ use std::path::{Path, PathBuf};
 
 use super::engine::Technology;
 use crate::error::{Error, Result};
+use crate::io::csv_table::rule_table;
 
 /// Rated-point BMEP above which a spark-ignition engine is taken to be
 /// pressure charged, bar.
@@ -183,58 +184,8 @@ impl TechnologyOverrides {
     /// `*` (any model of the make), `source` must not be empty. Lines starting
     /// with `#` are comments. Errors name the file and line.
     pub fn parse(text: &str, path: &Path) -> Result<TechnologyOverrides> {
-        // Line by line (a source may hold commas, quoted, but no line break),
-        // so that every error names the line of the file.
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l))
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let split = |line: usize, l: &str| -> Result<Vec<String>> {
-            let mut reader = csv::ReaderBuilder::new()
-                .has_headers(false)
-                .trim(csv::Trim::All)
-                .from_reader(l.as_bytes());
-            match reader.records().next() {
-                Some(Ok(r)) => Ok(r.iter().map(str::to_string).collect()),
-                Some(Err(e)) => Err(Error::line(
-                    path,
-                    line,
-                    format!("not a valid CSV line: {e}"),
-                )),
-                None => Ok(Vec::new()),
-            }
-        };
-        let (header_line, header) = match lines.next() {
-            Some((n, l)) => (n, split(n, l)?),
-            None => return Err(Error::file(path, "empty: expected a header line and rules")),
-        };
-        if header != OVERRIDE_COLUMNS {
-            return Err(Error::line(
-                path,
-                header_line,
-                format!(
-                    "expected the header `{}`, found `{}`",
-                    OVERRIDE_COLUMNS.join(","),
-                    header.join(",")
-                ),
-            ));
-        }
         let mut rules = Vec::new();
-        for (line, l) in lines {
-            let cells = split(line, l)?;
-            if cells.len() != OVERRIDE_COLUMNS.len() {
-                return Err(Error::line(
-                    path,
-                    line,
-                    format!(
-                        "expected {} cells ({}), found {}",
-                        OVERRIDE_COLUMNS.len(),
-                        OVERRIDE_COLUMNS.join(","),
-                        cells.len()
-                    ),
-                ));
-            }
+        for (line, cells) in rule_table(text, path, &OVERRIDE_COLUMNS, "rules")? {
             let cell = |i: usize| cells[i].as_str();
             let number = |i: usize| -> Result<Option<f64>> {
                 let c = cell(i);
