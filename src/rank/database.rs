@@ -6,8 +6,8 @@
 //! [`Database::open`] lists the shards and checks that none is missing (every
 //! K of 0..N present, N as the file names and the manifest's `shard_count`
 //! say); [`Database::read`] loads chosen columns of every shard as `f64`
-//! columns with a lazy polars scan that reads only those columns (hive
-//! partitioning off, so no date parsing is attempted).
+//! columns, reading only those columns of each shard (polars' Parquet
+//! reader, shard by shard: the lazy engine is not built, see docs/dev/build.md).
 //!
 //! Only files named `part-KKKKK-of-NNNNN.parquet` are shards: the hidden
 //! temporary files of a running sweep, `runs.parquet` and `runs/` are not.
@@ -17,9 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use polars::prelude::{
-    col, DataFrame, DataType, HiveOptions, LazyFrame, PlRefPath, ScanArgsParquet,
-};
+use polars::prelude::{DataFrame, DataType, ParquetReader, Schema, SchemaExt, SerReader};
 
 use crate::error::{Error, Result};
 use crate::io::hash::combined_hash;
@@ -217,10 +215,7 @@ impl Database {
             columns: Vec::new(),
             fingerprint,
         };
-        let schema = db
-            .scan()?
-            .collect_schema()
-            .map_err(|e| Error::file(dir, format!("cannot read the shards' schema: {e}")))?;
+        let schema = db.schema()?;
         db.columns = schema
             .iter()
             .map(|(n, t)| (n.to_string(), t.clone()))
@@ -228,20 +223,45 @@ impl Database {
         Ok(db)
     }
 
-    /// A lazy scan over every shard.
-    fn scan(&self) -> Result<LazyFrame> {
-        let paths: Vec<PlRefPath> = self
-            .shards
-            .iter()
-            .map(|p| PlRefPath::from(p.to_string_lossy().as_ref()))
-            .collect();
-        let args = ScanArgsParquet {
-            hive_options: HiveOptions::new_disabled(),
-            glob: false,
-            ..Default::default()
+    fn reader(&self, shard: &Path) -> Result<ParquetReader<std::fs::File>> {
+        let file = std::fs::File::open(shard)
+            .map_err(|e| Error::io(format!("opening {}", shard.display()), e))?;
+        Ok(ParquetReader::new(file))
+    }
+
+    /// The first shard's schema; every shard must have the same one (checked
+    /// when columns are read).
+    fn schema(&self) -> Result<Schema> {
+        let Some(first) = self.shards.first() else {
+            return Ok(Schema::default());
         };
-        LazyFrame::scan_parquet_files(paths.into_iter().collect(), args)
-            .map_err(|e| Error::file(&self.dir, format!("cannot scan the shards: {e}")))
+        let arrow = self
+            .reader(first)?
+            .schema()
+            .map_err(|e| Error::file(first, format!("cannot read the shards' schema: {e}")))?;
+        Ok(Schema::from_arrow_schema(&arrow))
+    }
+
+    /// `names` of every shard, in shard order, as one table.
+    fn read_frame<S: AsRef<str>>(&self, names: &[S]) -> Result<DataFrame> {
+        let names: Vec<String> = names.iter().map(|n| n.as_ref().to_string()).collect();
+        let mut all: Option<DataFrame> = None;
+        for shard in &self.shards {
+            let df = self
+                .reader(shard)?
+                .with_columns(Some(names.clone()))
+                .finish()
+                .map_err(|e| Error::file(shard, format!("reading the shard: {e}")))?;
+            match all.as_mut() {
+                None => all = Some(df),
+                Some(a) => {
+                    a.vstack_mut(&df).map_err(|e| {
+                        Error::file(shard, format!("its columns differ from the first shard's: {e}"))
+                    })?;
+                }
+            }
+        }
+        Ok(all.unwrap_or_default())
     }
 
     pub fn column_names(&self) -> impl Iterator<Item = &str> {
@@ -317,17 +337,11 @@ impl Database {
         Ok(())
     }
 
-    fn collect(&self, lf: LazyFrame) -> Result<DataFrame> {
-        lf.collect()
-            .map_err(|e| Error::file(&self.dir, format!("reading the shards: {e}")))
-    }
-
     /// Reads `names` from every shard as `f64` columns. Errors: a name that
     /// is not a numeric column, null values, an empty database.
     pub fn read<S: AsRef<str>>(&self, names: &[S]) -> Result<Columns> {
         self.check_columns(names, "column")?;
-        let exprs: Vec<_> = names.iter().map(|n| col(n.as_ref())).collect();
-        let df = self.collect(self.scan()?.select(exprs))?;
+        let df = self.read_frame(names)?;
         if df.height() == 0 {
             return Err(Error::file(
                 &self.dir,
@@ -369,29 +383,40 @@ impl Database {
         Ok(c.data[0].iter().map(|&v| v as u64).collect())
     }
 
-    /// `[min, max]` of each named column, computed by the scan without
-    /// loading the columns. Non-numeric or absent names are skipped.
+    /// `[min, max]` of each named column (NaN and nulls ignored), one column
+    /// of one shard in memory at a time. Non-numeric or absent names are
+    /// skipped; a column with no value gives no range.
     pub fn ranges<S: AsRef<str>>(&self, names: &[S]) -> Result<NamedValues<[f64; 2]>> {
         let names: Vec<&str> = names
             .iter()
             .map(|n| n.as_ref())
             .filter(|n| self.check_columns(&[*n], "column").is_ok())
             .collect();
-        if names.is_empty() {
-            return Ok(NamedValues(Vec::new()));
-        }
-        let mut exprs = Vec::with_capacity(2 * names.len());
-        for (i, n) in names.iter().enumerate() {
-            let c = col(*n).cast(DataType::Float64);
-            exprs.push(c.clone().min().alias(format!("min{i}")));
-            exprs.push(c.max().alias(format!("max{i}")));
-        }
-        let df = self.collect(self.scan()?.select(exprs))?;
-        let get = |name: &str| -> Option<f64> { df.column(name).ok()?.f64().ok()?.get(0) };
         let mut out = Vec::with_capacity(names.len());
-        for (i, n) in names.iter().enumerate() {
-            if let (Some(lo), Some(hi)) = (get(&format!("min{i}")), get(&format!("max{i}"))) {
-                out.push((n.to_string(), [lo, hi]));
+        for n in names {
+            let mut range: Option<[f64; 2]> = None;
+            for shard in &self.shards {
+                let df = self
+                    .reader(shard)?
+                    .with_columns(Some(vec![n.to_string()]))
+                    .finish()
+                    .map_err(|e| Error::file(shard, format!("reading the shard: {e}")))?;
+                let c = df
+                    .column(n)
+                    .and_then(|c| c.cast(&DataType::Float64))
+                    .map_err(|e| Error::column(shard, n, format!("cannot read as numbers: {e}")))?;
+                let ca = c
+                    .f64()
+                    .map_err(|e| Error::column(shard, n, format!("cannot read as numbers: {e}")))?;
+                for v in ca.iter().flatten().filter(|v| !v.is_nan()) {
+                    range = Some(match range {
+                        None => [v, v],
+                        Some([lo, hi]) => [lo.min(v), hi.max(v)],
+                    });
+                }
+            }
+            if let Some(r) = range {
+                out.push((n.to_string(), r));
             }
         }
         Ok(NamedValues(out))

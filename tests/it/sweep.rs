@@ -1,7 +1,7 @@
 //! The `sweep` stage as a user (or a cluster) runs it: the database layout
 //! and metadata, shards whose union is the whole, a killed sweep resumed to
 //! the same bytes, determinism across thread counts, skipping, scheduler
-//! environments, polars scans, and clear errors that leave nothing behind.
+//! environments, polars reads, and clear errors that leave nothing behind.
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -10,7 +10,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use crate::support::sweep::*;
-use polars::prelude::{col, len, HiveOptions, LazyFrame, PlRefPath, ScanArgsParquet};
+use polars::prelude::{DataFrame, ParquetReader, SerReader};
 
 #[test]
 fn sweep_writes_the_database_runs_table_and_manifest() {
@@ -425,64 +425,55 @@ fn the_shard_comes_from_slurm_or_kubernetes_variables() {
     assert_eq!(database_rows(&out), database_rows(&whole));
 }
 
+/// polars (its eager Parquet reader: the project builds polars without the
+/// lazy engine, docs/dev/build.md) opens every file of `steps/` and the files
+/// stack into one table with the database's rows; `runs.parquet` too.
 #[test]
-fn the_database_opens_in_polars_as_one_dataset() {
+fn the_database_opens_in_polars_as_one_table() {
     let dir = tempfile::tempdir().unwrap();
     let p = pipeline(dir.path(), "small", "hwfet", SMALL);
     let out = dir.path().join("db");
     for k in 0..3 {
         sweep(&p, &out, &["--shard", &format!("{k}/3")]);
     }
-    let args = || ScanArgsParquet {
-        hive_options: HiveOptions::new_disabled(),
-        ..Default::default()
+    let read = |path: &Path| -> DataFrame {
+        ParquetReader::new(std::fs::File::open(path).unwrap())
+            .finish()
+            .unwrap()
     };
-    // The folder itself is the dataset: no glob needed.
-    let folder = format!("{}/steps", out.display());
-    let df = LazyFrame::scan_parquet(PlRefPath::from(folder.as_str()), args())
+    // Every file in the folder is a shard: no pattern needed.
+    let mut files: Vec<_> = std::fs::read_dir(out.join("steps"))
         .unwrap()
-        .select([
-            len().alias("rows"),
-            col("run_id").n_unique().alias("runs"),
-            col("test_mass_kg").max().alias("mass_max"),
-            col("fuel_rate_gps").sum().alias("fuel_g"),
-        ])
-        .collect()
-        .unwrap();
-    let get = |c: &str| {
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 3, "{files:?}");
+    let mut df = read(&files[0]);
+    for f in &files[1..] {
+        df.vstack_mut(&read(f)).unwrap();
+    }
+    let f64s = |df: &DataFrame, c: &str| -> Vec<f64> {
         df.column(c)
             .unwrap()
-            .get(0)
+            .cast(&polars::prelude::DataType::Float64)
             .unwrap()
-            .extract::<f64>()
+            .f64()
             .unwrap()
+            .into_no_null_iter()
+            .collect()
     };
-    assert_eq!(get("rows"), (27 * 765) as f64);
-    assert_eq!(get("runs"), 27.0);
-    assert!((get("mass_max") - 2200.0).abs() < 1e-9);
-    assert!(get("fuel_g") > 0.0);
+    assert_eq!(df.height(), 27 * 765);
+    let runs: std::collections::BTreeSet<u64> =
+        f64s(&df, "run_id").iter().map(|&v| v as u64).collect();
+    assert_eq!(runs.len(), 27);
+    let mass_max = f64s(&df, "test_mass_kg").into_iter().fold(f64::MIN, f64::max);
+    assert!((mass_max - 2200.0).abs() < 1e-9);
+    let fuel_g: f64 = f64s(&df, "fuel_rate_gps").iter().sum();
+    assert!(fuel_g > 0.0);
 
-    let runs = LazyFrame::scan_parquet(
-        PlRefPath::from(out.join("runs.parquet").to_str().unwrap()),
-        args(),
-    )
-    .unwrap()
-    .select([col("fuel_g").sum()])
-    .collect()
-    .unwrap();
-    let total = runs
-        .column("fuel_g")
-        .unwrap()
-        .get(0)
-        .unwrap()
-        .extract::<f64>()
-        .unwrap();
+    let total: f64 = f64s(&read(&out.join("runs.parquet")), "fuel_g").iter().sum();
     // Per-step fuel (g/s over 1 s steps, HWFET) sums to the runs' fuel.
-    assert!(
-        (total - get("fuel_g")).abs() < 1e-6 * total,
-        "{total} vs {}",
-        get("fuel_g")
-    );
+    assert!((total - fuel_g).abs() < 1e-6 * total, "{total} vs {fuel_g}");
 }
 
 #[test]
