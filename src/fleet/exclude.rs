@@ -87,14 +87,16 @@ impl ExcludeTable {
             } else {
                 match c[2].parse::<f64>() {
                     Ok(v) if v > 0.0 && v.is_finite() => Some(v),
-                    _ => return Err(Error::line(
-                        path,
-                        line,
-                        format!(
+                    _ => {
+                        return Err(Error::line(
+                            path,
+                            line,
+                            format!(
                             "column `displacement_l`: expected a number > 0 or nothing, found `{}`",
                             c[2]
                         ),
-                    )),
+                        ))
+                    }
                 }
             };
             rules.push(ExcludeRule {

@@ -211,7 +211,11 @@ pub fn rule_table(
             .from_reader(l.as_bytes());
         match reader.records().next() {
             Some(Ok(r)) => Ok(r.iter().map(str::to_string).collect()),
-            Some(Err(e)) => Err(Error::line(path, line, format!("not a valid CSV line: {e}"))),
+            Some(Err(e)) => Err(Error::line(
+                path,
+                line,
+                format!("not a valid CSV line: {e}"),
+            )),
             None => Ok(Vec::new()),
         }
     };

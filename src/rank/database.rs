@@ -256,7 +256,10 @@ impl Database {
                 None => all = Some(df),
                 Some(a) => {
                     a.vstack_mut(&df).map_err(|e| {
-                        Error::file(shard, format!("its columns differ from the first shard's: {e}"))
+                        Error::file(
+                            shard,
+                            format!("its columns differ from the first shard's: {e}"),
+                        )
                     })?;
                 }
             }

@@ -466,12 +466,16 @@ fn the_database_opens_in_polars_as_one_table() {
     let runs: std::collections::BTreeSet<u64> =
         f64s(&df, "run_id").iter().map(|&v| v as u64).collect();
     assert_eq!(runs.len(), 27);
-    let mass_max = f64s(&df, "test_mass_kg").into_iter().fold(f64::MIN, f64::max);
+    let mass_max = f64s(&df, "test_mass_kg")
+        .into_iter()
+        .fold(f64::MIN, f64::max);
     assert!((mass_max - 2200.0).abs() < 1e-9);
     let fuel_g: f64 = f64s(&df, "fuel_rate_gps").iter().sum();
     assert!(fuel_g > 0.0);
 
-    let total: f64 = f64s(&read(&out.join("runs.parquet")), "fuel_g").iter().sum();
+    let total: f64 = f64s(&read(&out.join("runs.parquet")), "fuel_g")
+        .iter()
+        .sum();
     // Per-step fuel (g/s over 1 s steps, HWFET) sums to the runs' fuel.
     assert!((total - fuel_g).abs() < 1e-6 * total, "{total} vs {fuel_g}");
 }
